@@ -1,0 +1,39 @@
+"""The exceptions tsfault raises.
+
+One base class, :class:`TsfaultError`; every subclass also derives from the matching built-in
+exception, so ``except ValueError`` keeps working for callers that do not know tsfault.
+A message names the object, what was expected and what was found.
+"""
+
+from __future__ import annotations
+
+
+class TsfaultError(Exception):
+    """Base class of every error raised by tsfault."""
+
+
+class ShapeError(TsfaultError, ValueError):
+    """An array has the wrong shape, e.g. ``B_2 has shape (5, 2); expected (4, 2)``."""
+
+
+class InvalidValueError(TsfaultError, ValueError):
+    """A value is out of range, not finite, or otherwise unusable."""
+
+
+class ExpressionError(TsfaultError, ValueError):
+    """A symbolic expression cannot be compiled (unknown symbol, unsupported function)."""
+
+
+class NotApplicableError(TsfaultError, ValueError):
+    """A method does not apply to the given plant (e.g. strategy 1 with rank(CB) = 0)."""
+
+
+class DesignError(TsfaultError, ValueError):
+    """An observer or controller design failed: infeasible, inaccurate or not verified."""
+
+
+class UnknownCaseError(TsfaultError, KeyError):
+    """A named case does not exist."""
+
+    def __str__(self) -> str:  # KeyError quotes its argument; keep the message readable
+        return str(self.args[0]) if self.args else ""
