@@ -1,0 +1,294 @@
+"""The one compiled time loop.
+
+Every component is an array-only step function; the kernel composes them on one augmented state
+``s = [x (n_x) | estimator states (n_e) | derivative-filter states (n_y · a)]`` and integrates it
+with fixed-step explicit Euler or classical RK4. Nothing here touches a Python object per step;
+the kernel is compiled once per machine (``cache=True``) and reused for every plant, because
+plants, controllers and inverse systems arrive as instruction tapes (:mod:`tsfault.model.tape`).
+
+Discontinuities (fault switch-on, held noise samples) are taken at the *step start*: within one
+step a fault term is active iff it was active at ``t_k``, and the noise sample is the one held at
+``t_k``. With switch times and noise sample times on the step grid this is exact; smooth parts
+of the signals are evaluated at the stage times. State-dependent switching terms (sliding modes)
+are evaluated at each stage without event location.
+
+The component groups are tuples (numba heterogeneous tuples), unpacked once per call:
+
+``plant = (f_code, f_regs, f_out, h_code, h_regs, h_out)``
+    ``f`` tape over ``[x, v]`` with ``v = u + μ`` (paper (2)); ``h`` tape over ``[x]``.
+``prem = (p_code, p_regs, p_out, lo, hi, mf_kind, mf_par, rule_sets, source)``
+    premise tape over ``[x]`` giving ``z``; membership arrays; ``source`` 0: the true state
+    (premise variables measured), 1: the estimate.
+``ts = (A, B, C)``: rule stacks (L, n, n), (L, n, m), (L, p, n).
+``ctrl = (kind, K, c_code, c_regs, c_out, feedback)``
+    kind 0: ``u = 0``; 1: PDC ``u = Σ h_i K_i x_fb`` with K (L, m, n); 2: tape over
+    ``[x_fb, t]``. ``feedback`` 0: ``x_fb = x̂``, 1: ``x_fb = x``.
+``fault = (kinds, chans, par)``: see :meth:`tsfault.sim.signals.FaultProfile.arrays`.
+``noise = (W, V, dt_w, dt_v)``: held process noise (n_w, n_x) and measurement noise (n_v, p).
+``est = (kind, Kobs, use_muhat, n_e)``: kind 0: none; 1: T–S Luenberger observer
+    ``x̂' = Σ h_i [A_i x̂ + B_i u − K_i (ŷ − y) (+ B_i μ̂)]``, ``ŷ = Σ h_i C_i x̂``.
+``filt = (tau, order)``: the derivative filter (45), a cascade of ``order`` first-order
+    stages per output; ``order = 0`` disables it.
+``recon = (kind, Dinv, Gam, r_code, r_regs, r_out, rel_deg)``: the fault reconstruction;
+    kind 0: none (μ̂ = NaN); 1: T–S inverse (53) ``μ̂ = D(h)^{-1}(y_e^{(r)} − Γ(h) x̂) − u``
+    with per-rule ``Dinv`` (L, m, p) and ``Γ`` (L, p, n) blended; 2: tape over
+    ``[x̂, y_e^{(0..a)} stacked by derivative order]`` giving ``u + μ`` ((40), (46)).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from tsfault.model.membership import rule_weights_into
+from tsfault.model.tape import tape_run
+
+EULER, RK4 = 0, 1
+STATUS_OK, STATUS_NONFINITE, STATUS_BOUND = 0, 1, 2
+
+
+@numba.njit(cache=True)
+def _weights(xsrc, prem, z, nu, h):
+    p_code, p_regs, p_out, lo, hi, mf_kind, mf_par, rule_sets, _ = prem
+    p_regs[: xsrc.shape[0]] = xsrc
+    tape_run(p_code, p_regs, p_out, z)
+    rule_weights_into(z, lo, hi, mf_kind, mf_par, rule_sets, nu, h)
+
+
+@numba.njit(cache=True)
+def _fault(t, t_step, fault, mu):
+    kinds, chans, par = fault
+    mu[:] = 0.0
+    for k in range(kinds.shape[0]):
+        if par[k, 1] <= t_step + 1e-12 and t_step < par[k, 2] - 1e-12:
+            amp = par[k, 0]
+            tau = t - par[k, 3]
+            kind = kinds[k]
+            if kind == 0:
+                v = amp
+            elif kind == 1:
+                v = amp * math.sin(par[k, 4] * tau + par[k, 5])
+            elif kind == 2:
+                v = amp * (1.0 - math.exp(-par[k, 6] * tau))
+            else:
+                v = amp * tau
+            mu[chans[k]] += v
+
+
+@numba.njit(cache=True)
+def _held(table, dt_s, t_step):
+    if table.shape[0] == 1:
+        return 0
+    k = int(math.floor(t_step / dt_s + 1e-9))
+    return min(max(k, 0), table.shape[0] - 1)
+
+
+@numba.njit(cache=True)
+def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, recon, wk):
+    """Derivative ``ds`` of the augmented state; fills ``rec = [u, y, μ, μ̂]``."""
+    f_code, f_regs, f_out, h_code, h_regs, h_out = plant
+    A, B, C = ts
+    c_kind, Kc, c_code, c_regs, c_out, feedback = ctrl
+    W, V, dt_w, dt_v = noise
+    e_kind, Kobs, use_muhat, n_e = est
+    tau, order = filt
+    r_kind, Dinv, Gam, r_code, r_regs, r_out, rel_deg = recon
+    z, nu, h, y, yhat, u, mu, muhat, tmp_n, d, fx = wk
+    L = A.shape[0]
+    n = A.shape[1]
+    m = B.shape[2]
+    p = C.shape[1]
+    x = s[:n]
+    xh = s[n : n + n_e]
+
+    # measured output y = h(x) + v(t)
+    h_regs[:n] = x
+    tape_run(h_code, h_regs, h_out, y)
+    iv = _held(V, dt_v, t_step)
+    for j in range(p):
+        y[j] += V[iv, j]
+
+    # premise weights (7)-(8)
+    if prem[8] == 0 or e_kind == 0:
+        _weights(x, prem, z, nu, h)
+    else:
+        _weights(xh, prem, z, nu, h)
+
+    # controller
+    xfb = x if (feedback == 1 or e_kind == 0) else xh
+    if c_kind == 0:
+        u[:] = 0.0
+    elif c_kind == 1:
+        u[:] = 0.0
+        for i in range(L):
+            if h[i] > 0.0:
+                for a in range(m):
+                    acc = 0.0
+                    for b in range(n):
+                        acc += Kc[i, a, b] * xfb[b]
+                    u[a] += h[i] * acc
+    else:
+        c_regs[:n] = xfb
+        c_regs[n] = t
+        tape_run(c_code, c_regs, c_out, u)
+
+    _fault(t, t_step, fault, mu)
+
+    # derivative filter (45): d_0 = y, tau w_k' + w_k = d_{k-1}, d_k = w_k'
+    off = n + n_e
+    for j in range(p):
+        d[0, j] = y[j]
+        for k in range(order):
+            wkj = s[off + j * order + k]
+            d[k + 1, j] = (d[k, j] - wkj) / tau
+            ds[off + j * order + k] = d[k + 1, j]
+
+    # fault reconstruction
+    muhat[:] = math.nan
+    if r_kind == 1:
+        # (53): mu_hat = sum_i h_i Dinv_i (y_e^(r) - Gamma_i x_hat) - u
+        muhat[:] = 0.0
+        for i in range(L):
+            if h[i] > 0.0:
+                for jj in range(p):
+                    acc = d[rel_deg[jj], jj]
+                    for b in range(n):
+                        acc -= Gam[i, jj, b] * xh[b]
+                    yhat[jj] = acc
+                for a in range(m):
+                    acc = 0.0
+                    for jj in range(p):
+                        acc += Dinv[i, a, jj] * yhat[jj]
+                    muhat[a] += h[i] * acc
+        for a in range(m):
+            muhat[a] -= u[a]
+    elif r_kind == 2:
+        # (40)/(46): u + mu = g^{-1}(x_hat, y, y_e', ..., y_e^(a))
+        r_regs[:n] = xh[:n]
+        for k in range(order + 1):
+            for j in range(p):
+                r_regs[n + k * p + j] = d[k, j]
+        tape_run(r_code, r_regs, r_out, muhat)
+        for a in range(m):
+            muhat[a] -= u[a]
+
+    # estimator
+    if e_kind == 1:
+        for jj in range(p):
+            acc = 0.0
+            for i in range(L):
+                if h[i] > 0.0:
+                    for b in range(n):
+                        acc += h[i] * C[i, jj, b] * xh[b]
+            yhat[jj] = acc - y[jj]  # innovation y_hat - y
+        for a in range(m):
+            tmp_n[a] = u[a] + (muhat[a] if use_muhat else 0.0)
+        for r in range(n):
+            acc = 0.0
+            for i in range(L):
+                if h[i] > 0.0:
+                    ai = 0.0
+                    for b in range(n):
+                        ai += A[i, r, b] * xh[b]
+                    for a in range(m):
+                        ai += B[i, r, a] * tmp_n[a]
+                    for jj in range(p):
+                        ai -= Kobs[i, r, jj] * yhat[jj]
+                    acc += h[i] * ai
+            ds[n + r] = acc
+
+    # plant (2): x' = f(x, u + mu) + w(t)
+    f_regs[:n] = x
+    for a in range(m):
+        f_regs[n + a] = u[a] + mu[a]
+    tape_run(f_code, f_regs, f_out, fx)
+    iw = _held(W, dt_w, t_step)
+    for r in range(n):
+        ds[r] = fx[r] + W[iw, r]
+
+    rec[:m] = u
+    rec[m : m + p] = y
+    rec[m + p : 2 * m + p] = mu
+    rec[2 * m + p : 3 * m + p] = muhat
+
+
+@numba.njit(cache=True)
+def run(s0, dt, n_steps, method, stride, bound, plant, prem, ts, ctrl, fault, noise, est, filt,
+        recon):
+    """Integrate from ``s0``; returns ``(S, R, status, k_fail, i_fail)``.
+
+    ``S`` (n_rec, n_s) augmented states and ``R`` (n_rec, 3m + p) recorded signals at every
+    ``stride``-th step; ``status`` 0 ok, 1 non-finite, 2 a state left ``bound`` (n_s,);
+    ``k_fail`` the step and ``i_fail`` the offending component of the augmented state.
+    """
+    A, B, C = ts
+    L = A.shape[0]
+    n = A.shape[1]
+    m = B.shape[2]
+    p = C.shape[1]
+    order = filt[1]
+    n_s = s0.shape[0]
+    n_z = prem[2].shape[0]
+    wk = (
+        np.empty(n_z), np.empty(L), np.empty(L), np.empty(p), np.empty(p), np.empty(m),
+        np.empty(m), np.empty(m), np.empty(max(n, m)), np.zeros((order + 1, p)),
+        np.empty(n),
+    )
+    n_rec = n_steps // stride + 1
+    S = np.full((n_rec, n_s), np.nan)
+    R = np.full((n_rec, 3 * m + p), np.nan)
+    s = s0.copy()
+    k1 = np.empty(n_s)
+    k2 = np.empty(n_s)
+    k3 = np.empty(n_s)
+    k4 = np.empty(n_s)
+    st = np.empty(n_s)
+    rec = np.empty(3 * m + p)
+    junk = np.empty(3 * m + p)
+    status = STATUS_OK
+    k_fail = -1
+    i_fail = -1
+    for k in range(n_steps + 1):
+        t = k * dt
+        _rhs(t, t, s, k1, rec, plant, prem, ts, ctrl, fault, noise, est, filt, recon, wk)
+        if k % stride == 0:
+            S[k // stride] = s
+            R[k // stride] = rec
+        if k == n_steps:
+            break
+        if method == EULER:
+            for q in range(n_s):
+                s[q] += dt * k1[q]
+        else:
+            for q in range(n_s):
+                st[q] = s[q] + 0.5 * dt * k1[q]
+            _rhs(t + 0.5 * dt, t, st, k2, junk, plant, prem, ts, ctrl, fault, noise, est, filt,
+                 recon, wk)
+            for q in range(n_s):
+                st[q] = s[q] + 0.5 * dt * k2[q]
+            _rhs(t + 0.5 * dt, t, st, k3, junk, plant, prem, ts, ctrl, fault, noise, est, filt,
+                 recon, wk)
+            for q in range(n_s):
+                st[q] = s[q] + dt * k3[q]
+            _rhs(t + dt, t, st, k4, junk, plant, prem, ts, ctrl, fault, noise, est, filt,
+                 recon, wk)
+            for q in range(n_s):
+                s[q] += dt / 6.0 * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q])
+        for q in range(n_s):
+            if not math.isfinite(s[q]):
+                status = STATUS_NONFINITE
+                i_fail = q
+                break
+            if abs(s[q]) > bound[q]:
+                status = STATUS_BOUND
+                i_fail = q
+                break
+        if status != STATUS_OK:
+            k_fail = k + 1
+            last = (k + 1) // stride
+            if (k + 1) % stride == 0 and last < n_rec:
+                S[last] = s
+            break
+    return S, R, status, k_fail, i_fail

@@ -1,0 +1,209 @@
+"""Fault profiles and band-limited white noise, as data for the compiled loop.
+
+A fault profile is a sum of terms; each term drives one actuator channel over a time window.
+Term shapes, with ``τ = t − t_ref`` and the term active for ``t_on ≤ t < t_off``:
+
+=============  ==============================  =========================
+shape          value                           parameters
+=============  ==============================  =========================
+``constant``   ``A``                           amplitude
+``sine``       ``A sin(ω τ + φ)``              amplitude, omega, phase
+``exp_rise``   ``A (1 − exp(−a τ))``           amplitude, rate
+``ramp``       ``A τ``                         amplitude (slope)
+=============  ==============================  =========================
+
+Noise follows Simulink's *Band-Limited White Noise* block, which the paper names ("band-limited
+white noise with power 0.001"): a sequence of independent normal samples held over the sample
+time ``T_s`` with variance ``power / T_s``, so that its spectral density is ``power``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from tsfault.errors import InvalidValueError, ShapeError
+
+SHAPES = {"constant": 0, "sine": 1, "exp_rise": 2, "ramp": 3}
+
+
+@dataclass(frozen=True)
+class FaultTerm:
+    """One term of a fault profile on actuator ``channel`` (0-based)."""
+
+    shape: str
+    channel: int = 0
+    amplitude: float = 1.0
+    t_on: float = 0.0
+    t_off: float = math.inf
+    t_ref: float = 0.0
+    omega: float = 0.0
+    phase: float = 0.0
+    rate: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.shape not in SHAPES:
+            raise InvalidValueError(
+                f"fault term shape {self.shape!r} is unknown; expected one of {sorted(SHAPES)}"
+            )
+        for name in ("amplitude", "t_on", "t_ref", "omega", "phase", "rate"):
+            if not math.isfinite(getattr(self, name)):
+                raise InvalidValueError(f"fault term {name} = {getattr(self, name)} is not finite")
+        if not self.t_off > self.t_on:
+            raise InvalidValueError(f"fault term t_off = {self.t_off} must exceed t_on = {self.t_on}")
+        if self.channel < 0:
+            raise InvalidValueError(f"fault term channel = {self.channel} must be >= 0")
+
+    def value(self, t: np.ndarray) -> np.ndarray:
+        """The term at times ``t`` (n_t,), zero outside its window (reference evaluation)."""
+        t = np.asarray(t, dtype=float)
+        tau = t - self.t_ref
+        if self.shape == "constant":
+            v = np.full_like(t, self.amplitude)
+        elif self.shape == "sine":
+            v = self.amplitude * np.sin(self.omega * tau + self.phase)
+        elif self.shape == "exp_rise":
+            v = self.amplitude * (1.0 - np.exp(-self.rate * tau))
+        else:
+            v = self.amplitude * tau
+        return np.where((t >= self.t_on) & (t < self.t_off), v, 0.0)
+
+
+@dataclass(frozen=True)
+class FaultProfile:
+    """The actuator fault ``μ(t)`` (paper (2)): a sum of :class:`FaultTerm` on ``n_channels``."""
+
+    n_channels: int
+    terms: tuple[FaultTerm, ...] = ()
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "terms", tuple(self.terms))
+        for term in self.terms:
+            if term.channel >= self.n_channels:
+                raise InvalidValueError(
+                    f"fault profile {self.name or '(unnamed)'}: a term drives channel "
+                    f"{term.channel}, but there are {self.n_channels} channel(s)"
+                )
+
+    def __add__(self, other: FaultProfile) -> FaultProfile:
+        if other.n_channels != self.n_channels:
+            raise ShapeError(
+                f"cannot add fault profiles with {self.n_channels} and {other.n_channels} channels"
+            )
+        name = f"{self.name}+{other.name}" if self.name and other.name else self.name or other.name
+        return FaultProfile(self.n_channels, self.terms + other.terms, name)
+
+    def values(self, t) -> np.ndarray:
+        """``μ`` at times ``t`` (n_t,): shape (n_t, n_channels)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.zeros((t.shape[0], self.n_channels))
+        for term in self.terms:
+            out[:, term.channel] += term.value(t)
+        return out
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(shape codes (T,), channels (T,), params (T, 8))`` for the compiled loop.
+
+        params columns: amplitude, t_on, t_off, t_ref, omega, phase, rate, unused.
+        """
+        n = len(self.terms)
+        kinds = np.array([SHAPES[t.shape] for t in self.terms], dtype=np.int64).reshape(n)
+        chans = np.array([t.channel for t in self.terms], dtype=np.int64).reshape(n)
+        par = np.zeros((n, 8))
+        for k, t in enumerate(self.terms):
+            par[k, :7] = (t.amplitude, t.t_on, t.t_off, t.t_ref, t.omega, t.phase, t.rate)
+        return kinds, chans, par
+
+
+def no_fault(n_channels: int) -> FaultProfile:
+    """The fault-free profile ``μ ≡ 0``."""
+    return FaultProfile(n_channels, (), "none")
+
+
+def step_fault(amplitude: float, t_on: float, *, channel: int = 0, n_channels: int = 1,
+               t_off: float = math.inf) -> FaultProfile:
+    """``μ = amplitude`` for ``t_on ≤ t < t_off``, else 0."""
+    term = FaultTerm("constant", channel, amplitude, t_on=t_on, t_off=t_off)
+    return FaultProfile(n_channels, (term,), f"step {amplitude:g} at {t_on:g}")
+
+
+def sine_fault(amplitude: float, omega: float, t_on: float, *, t_ref: float = 0.0,
+               phase: float = 0.0, channel: int = 0, n_channels: int = 1,
+               t_off: float = math.inf) -> FaultProfile:
+    """``μ = amplitude · sin(ω (t − t_ref) + φ)`` for ``t_on ≤ t < t_off``."""
+    term = FaultTerm("sine", channel, amplitude, t_on=t_on, t_off=t_off, t_ref=t_ref,
+                     omega=omega, phase=phase)
+    return FaultProfile(n_channels, (term,), f"sine {amplitude:g} at {t_on:g}")
+
+
+def exp_rise_fault(amplitude: float, rate: float, t_on: float, *, channel: int = 0,
+                   n_channels: int = 1, t_off: float = math.inf) -> FaultProfile:
+    """``μ = amplitude · (1 − exp(−rate (t − t_on)))`` for ``t_on ≤ t < t_off``."""
+    term = FaultTerm("exp_rise", channel, amplitude, t_on=t_on, t_off=t_off, t_ref=t_on,
+                     rate=rate)
+    return FaultProfile(n_channels, (term,), f"exp rise {amplitude:g} at {t_on:g}")
+
+
+@dataclass(frozen=True)
+class NoiseSpec:
+    """Band-limited white noise (Simulink convention) on some channels.
+
+    ``power`` is the block's *noise power* (the height of the flat spectral density), so each
+    held sample has variance ``power / sample_time``. ``channels`` are 0-based indices of the
+    states (process noise, added to ``ẋ``) or outputs (measurement noise, added to ``y``).
+    """
+
+    power: float
+    sample_time: float
+    channels: tuple[int, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "channels", tuple(int(c) for c in self.channels))
+        if not (math.isfinite(self.power) and self.power >= 0):
+            raise InvalidValueError(f"noise power = {self.power}; expected a finite value >= 0")
+        if not (math.isfinite(self.sample_time) and self.sample_time > 0):
+            raise InvalidValueError(f"noise sample_time = {self.sample_time}; expected > 0")
+        if len(set(self.channels)) != len(self.channels) or any(c < 0 for c in self.channels):
+            raise InvalidValueError(f"noise channels {self.channels} must be distinct and >= 0")
+
+    @property
+    def std(self) -> float:
+        """Standard deviation of one held sample: ``sqrt(power / sample_time)``."""
+        return math.sqrt(self.power / self.sample_time)
+
+    def samples(self, t_final: float, width: int, rng: np.random.Generator) -> np.ndarray:
+        """Held samples, shape (n_samples, width), zero outside ``channels``."""
+        if self.channels and max(self.channels) >= width:
+            raise InvalidValueError(
+                f"noise channel {max(self.channels)} does not exist; there are {width} channel(s)"
+            )
+        n = math.floor(t_final / self.sample_time + 1e-9) + 1
+        out = np.zeros((n, width))
+        if self.channels and self.power > 0:
+            out[:, list(self.channels)] = self.std * rng.standard_normal((n, len(self.channels)))
+        return out
+
+
+def noise_table(spec: NoiseSpec | None, t_final: float, width: int,
+                rng: np.random.Generator) -> tuple[np.ndarray, float]:
+    """``(samples (n, width), sample_time)`` for the kernel; one zero row when ``spec`` is None."""
+    if spec is None:
+        return np.zeros((1, width)), math.inf
+    return spec.samples(t_final, width, rng), spec.sample_time
+
+
+def as_profile(profile: FaultProfile | Sequence[FaultTerm] | None, n_channels: int) -> FaultProfile:
+    """Validate ``profile`` against the plant's number of inputs."""
+    if profile is None:
+        return no_fault(n_channels)
+    if not isinstance(profile, FaultProfile):
+        profile = FaultProfile(n_channels, tuple(profile))
+    if profile.n_channels != n_channels:
+        raise ShapeError(
+            f"fault profile has {profile.n_channels} channel(s); the plant has {n_channels} input(s)"
+        )
+    return profile
