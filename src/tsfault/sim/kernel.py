@@ -287,8 +287,5 @@ def run(s0, dt, n_steps, method, stride, bound, plant, prem, ts, ctrl, fault, no
                 break
         if status != STATUS_OK:
             k_fail = k + 1
-            last = (k + 1) // stride
-            if (k + 1) % stride == 0 and last < n_rec:
-                S[last] = s
             break
     return S, R, status, k_fail, i_fail

@@ -1,0 +1,72 @@
+"""Controllers for closed-loop scenarios.
+
+* :class:`PDCController` — parallel distributed compensation ``u = Σ_i h_i(z) 𝒦_i x̂``
+  (the paper's Example 1 controller, gains of Chang and Yeh (2006)).
+* :class:`ExpressionController` — ``u = κ(x̂, t)`` given as sympy expressions in the state
+  symbols and time (the backstepping tracking law of Example 2 is one).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import sympy as sp
+
+from tsfault.errors import ExpressionError, InvalidValueError
+
+Feedback = Literal["estimate", "state"]
+
+
+def _check_feedback(feedback: str) -> None:
+    if feedback not in ("estimate", "state"):
+        raise InvalidValueError(f"feedback = {feedback!r}; expected 'estimate' or 'state'")
+
+
+@dataclass(frozen=True)
+class PDCController:
+    """``u = Σ_i h_i(z) K_i x_fb`` with gains (L, m, n); ``x_fb`` is ``x̂`` or ``x``."""
+
+    gains: np.ndarray
+    feedback: Feedback = "estimate"
+    name: str = "pdc"
+
+    def __post_init__(self) -> None:
+        g = np.asarray(self.gains, dtype=float)
+        if g.ndim != 3:
+            raise InvalidValueError(f"PDC gains have shape {g.shape}; expected (L, m, n)")
+        if not np.all(np.isfinite(g)):
+            raise InvalidValueError("PDC gains have non-finite entries")
+        g = np.ascontiguousarray(g)
+        g.setflags(write=False)
+        object.__setattr__(self, "gains", g)
+        _check_feedback(self.feedback)
+
+
+@dataclass(frozen=True)
+class ExpressionController:
+    """``u = κ(x_fb, t)``: one sympy expression per input over ``states`` and ``time``."""
+
+    exprs: tuple[sp.Expr, ...]
+    states: tuple[sp.Symbol, ...]
+    time: sp.Symbol
+    feedback: Feedback = "estimate"
+    name: str = "expression"
+    gains_note: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "exprs", tuple(sp.sympify(e) for e in self.exprs))
+        object.__setattr__(self, "states", tuple(self.states))
+        allowed = {*self.states, self.time}
+        for k, e in enumerate(self.exprs):
+            extra = e.free_symbols - allowed
+            if extra:
+                raise ExpressionError(
+                    f"controller expression u{k + 1} uses {sorted(map(str, extra))}, which are "
+                    f"neither states nor time"
+                )
+        _check_feedback(self.feedback)
+
+
+Controller = PDCController | ExpressionController | None

@@ -1,0 +1,118 @@
+"""Turn plants, premises, controllers and estimators into the kernel's array tuples.
+
+This is the only place that knows the kernel's tuple layouts (documented in
+:mod:`tsfault.sim.kernel`); everything is compiled once per simulation, before the loop.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import sympy as sp
+
+from tsfault.control.pdc import ExpressionController, PDCController
+from tsfault.errors import NotApplicableError, ShapeError
+from tsfault.estimators.luenberger import TSLuenbergerObserver
+from tsfault.model.expressions import parse_expression
+from tsfault.model.membership import Premise
+from tsfault.model.plant import NonlinearPlant
+from tsfault.model.tape import Tape, compile_tape
+from tsfault.model.ts_model import TSModel
+
+_I0 = np.zeros((0, 4), dtype=np.int64)
+
+
+def tape_tuple(tape: Tape) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(code, registers, out_idx)`` of a tape, with a fresh register file."""
+    return tape.code, tape.registers(), tape.out_idx
+
+
+def _empty_tape(n_in: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return _I0, np.zeros(max(n_in, 1)), np.zeros(0, dtype=np.int64)
+
+
+@lru_cache(maxsize=64)
+def _plant_tapes(plant: NonlinearPlant) -> tuple[Tape, Tape]:
+    v = sp.symbols(f"_v0:{plant.n_inputs}")
+    f = [e.subs(dict(zip(plant.inputs, v, strict=True)), simultaneous=True)
+         for e in plant.f_numeric()]
+    return compile_tape(f, (*plant.states, *v)), compile_tape(plant.h_numeric(), plant.states)
+
+
+def plant_tuple(plant: NonlinearPlant) -> tuple:
+    """``(f_code, f_regs, f_out, h_code, h_regs, h_out)``: ``f`` over ``[x, u + μ]`` (2)."""
+    f, h = _plant_tapes(plant)
+    return (*tape_tuple(f), *tape_tuple(h))
+
+
+def premise_tape(premise: Premise, plant: NonlinearPlant) -> Tape:
+    """Compile the premise variables (strings over the plant's state names) to a tape."""
+    symbols = {str(s): s for s in plant.states}
+    exprs = [parse_expression(v, symbols, what=f"premise variable {v!r}")
+             for v in premise.variables]
+    return compile_tape(exprs, plant.states)
+
+
+def premise_tuple(premise: Premise, plant: NonlinearPlant, source: str) -> tuple:
+    arr = premise.arrays()
+    code, regs, out = tape_tuple(premise_tape(premise, plant))
+    return (code, regs, out, arr.lo, arr.hi, arr.mf_kind, arr.mf_par, arr.rule_sets,
+            0 if source == "state" else 1)
+
+
+def ts_tuple(model: TSModel) -> tuple:
+    return (np.ascontiguousarray(model.A), np.ascontiguousarray(model.B),
+            np.ascontiguousarray(model.C))
+
+
+def check_model_matches_plant(model: TSModel, plant: NonlinearPlant) -> None:
+    dims = (model.n_states, model.n_inputs, model.n_outputs)
+    want = (plant.n_states, plant.n_inputs, plant.n_outputs)
+    if dims != want:
+        raise ShapeError(
+            f"T–S model {model.name or ''} has (states, inputs, outputs) = {dims}; the plant "
+            f"{plant.name} has {want}"
+        )
+
+
+def controller_tuple(controller, plant: NonlinearPlant, model: TSModel | None) -> tuple:
+    """``(kind, K, c_code, c_regs, c_out, feedback)``."""
+    n, m = plant.n_states, plant.n_inputs
+    L = model.n_rules if model is not None else 1
+    k0 = np.zeros((L, m, n))
+    if controller is None:
+        return (0, k0, *_empty_tape(n + 1), 1)
+    fb = 0 if controller.feedback == "estimate" else 1
+    if isinstance(controller, PDCController):
+        if model is None:
+            raise NotApplicableError("a PDC controller needs a T–S model for its weights h_i")
+        if controller.gains.shape != (L, m, n):
+            raise ShapeError(
+                f"PDC gains have shape {controller.gains.shape}; expected ({L}, {m}, {n})"
+            )
+        return (1, np.ascontiguousarray(controller.gains), *_empty_tape(n + 1), fb)
+    if isinstance(controller, ExpressionController):
+        if len(controller.exprs) != m:
+            raise ShapeError(
+                f"controller has {len(controller.exprs)} expression(s); the plant has {m} input(s)"
+            )
+        subs = dict(zip(controller.states, plant.states, strict=True))
+        exprs = [e.subs(subs, simultaneous=True) for e in controller.exprs]
+        tape = compile_tape(exprs, (*plant.states, controller.time))
+        return (2, k0, *tape_tuple(tape), fb)
+    raise TypeError(f"unsupported controller {type(controller).__name__}")
+
+
+def estimator_tuples(estimator, plant: NonlinearPlant) -> tuple[tuple, tuple, tuple, int]:
+    """``(est, filt, recon, n_e)`` for the kernel."""
+    n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
+    recon_none = (0, np.zeros((1, m, p)), np.zeros((1, p, n)), *_empty_tape(n),
+                  np.zeros(p, dtype=np.int64))
+    filt_none = (1.0, 0)
+    if estimator is None:
+        return (0, np.zeros((1, n, p)), False, 0), filt_none, recon_none, 0
+    if isinstance(estimator, TSLuenbergerObserver):
+        check_model_matches_plant(estimator.model, plant)
+        return ((1, np.ascontiguousarray(estimator.gains), False, n), filt_none, recon_none, n)
+    raise TypeError(f"unsupported estimator {type(estimator).__name__}")

@@ -1,0 +1,60 @@
+"""The immutable outcome of one simulation."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Trajectories of one run; time is the first axis of every array.
+
+    ``t`` (n_t,), ``x`` (n_t, n_x), ``xhat`` (n_t, n_x) or (n_t, 0) without an estimator,
+    ``u`` (n_t, m), ``y`` (n_t, p) (measured, noise included), ``mu`` (n_t, m) the applied fault,
+    ``muhat`` (n_t, m) its estimate (NaN where the estimator gives none).
+    ``status`` is ``"ok"`` or ``"diverged"``; a diverged run holds the samples up to the failure
+    and names the time and the offending state in ``message``.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    xhat: np.ndarray
+    u: np.ndarray
+    y: np.ndarray
+    mu: np.ndarray
+    muhat: np.ndarray
+    status: str
+    message: str = ""
+    diverged_at: float | None = None
+    offending: str | None = None
+    dt: float = 0.0
+    steps: int = 0
+    method: str = "rk4"
+    wall_time_s: float = 0.0
+    extra_states: np.ndarray | None = field(default=None, repr=False)
+    meta: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        for name in ("t", "x", "xhat", "u", "y", "mu", "muhat"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+
+    @property
+    def diverged(self) -> bool:
+        return self.status == "diverged"
+
+    @property
+    def has_fault_estimate(self) -> bool:
+        return self.muhat.size > 0 and bool(np.any(np.isfinite(self.muhat)))
+
+    @property
+    def t_final(self) -> float:
+        return float(self.t[-1]) if self.t.size else 0.0
