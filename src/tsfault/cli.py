@@ -1,0 +1,147 @@
+"""The ``tsfault`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from tsfault import __version__
+from tsfault.errors import TsfaultError
+
+
+def _cmd_cases(args: argparse.Namespace) -> int:
+    from tsfault.cases import all_cases
+
+    cases = all_cases()
+    width = max(len(c.name) for c in cases)
+    for c in cases:
+        print(f"{c.name:<{width}}  {c.description}")
+    return 0
+
+
+def _run_case(name: str, out: Path | None, *, dt, t_final, seed, method, quiet: bool) -> dict:
+    from tsfault.cases import build_case
+    from tsfault.io import write_json, write_trajectory
+    from tsfault.metrics import summarise
+    from tsfault.sim.simulate import simulate
+
+    setup = build_case(name, dt=dt, t_final=t_final, seed=seed, method=method)
+    result = simulate(setup.plant, setup.scenario, estimator=setup.estimator,
+                      controller=setup.controller, xhat0=setup.xhat0)
+    metrics = summarise(result, case=name, window=setup.eval_window,
+                        extra={"seed": setup.scenario.seed, **setup.notes})
+    if out is not None:
+        write_json(metrics, out / "metrics.json")
+        write_trajectory(result, out / "trajectory.csv")
+    if not quiet:
+        _print_metrics(metrics)
+        if out is not None:
+            print(f"wrote {out / 'metrics.json'} and {out / 'trajectory.csv'}")
+    return metrics
+
+
+def _fmt(values) -> str:
+    if values is None:
+        return "—"
+    return "[" + ", ".join("—" if v is None else f"{v:.4g}" for v in values) + "]"
+
+
+def _print_metrics(m: dict) -> None:
+    print(f"case {m['case']}: estimator {m['estimator']}, {m['steps']} steps of {m['dt']:g} s "
+          f"({m['method']}), {m['wall_time_s']:.3f} s wall")
+    print(f"  status      {m['status']}{(': ' + m['message']) if m['message'] else ''}")
+    w = m["eval_window"]
+    print(f"  window      [{w[0]:g}, {w[1]:g}] s")
+    print(f"  fault rmse  {_fmt(m['fault_rmse'])}   bias {_fmt(m['fault_bias'])}   "
+          f"max |err| {_fmt(m['fault_max_abs_error'])}")
+    print(f"  state rmse  {_fmt(m['state_rmse'])}")
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    _run_case(args.case, Path(args.out) if args.out else None, dt=args.dt,
+              t_final=args.t_final, seed=args.seed, method=args.method, quiet=False)
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from tsfault.cases import all_cases
+    from tsfault.io import write_json
+
+    out = Path(args.out)
+    names = args.case or [c.name for c in all_cases()]
+    summary = []
+    progress = _progress(names)
+    for name in progress:
+        if hasattr(progress, "set_postfix_str"):
+            progress.set_postfix_str(name)
+        summary.append(_run_case(name, out / name, dt=None, t_final=None, seed=None,
+                                 method=None, quiet=True))
+    write_json(summary, out / "summary.json")
+    for m in summary:
+        status = m["status"] if not m["diverged"] else f"diverged at {m['diverged_at']:.4g} s"
+        print(f"{m['case']:<28} fault rmse {_fmt(m['fault_rmse']):<24} "
+              f"state rmse {_fmt(m['state_rmse']):<40} {status}")
+    print(f"wrote {out / 'summary.json'} ({len(summary)} cases)")
+    return 0
+
+
+def _progress(items):
+    if not sys.stderr.isatty():
+        return items
+    from tqdm import tqdm
+
+    return tqdm(items, desc="cases", unit="case", file=sys.stderr)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="tsfault",
+        description="Actuator fault estimation with Takagi–Sugeno fuzzy models.",
+    )
+    p.add_argument("--version", action="version", version=f"tsfault {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    c = sub.add_parser("cases", help="list the built-in cases")
+    c.set_defaults(fn=_cmd_cases)
+
+    s = sub.add_parser("simulate", help="run one built-in case")
+    s.add_argument("case", help="case name (see `tsfault cases`)")
+    s.add_argument("--out", help="folder for metrics.json and trajectory.csv")
+    s.add_argument("--dt", type=_positive_float, help="fixed step in seconds (default 1e-4)")
+    s.add_argument("--t-final", type=_positive_float, help="horizon in seconds (default 10)")
+    s.add_argument("--seed", type=int, help="seed of the noise generator")
+    s.add_argument("--method", choices=("euler", "rk4"), help="integration method")
+    s.set_defaults(fn=_cmd_simulate)
+
+    r = sub.add_parser("reproduce", help="run the paper's cases and write the results")
+    r.add_argument("--out", default="out/reproduce", help="output folder (default out/reproduce)")
+    r.add_argument("--case", action="append", help="run only this case (repeatable)")
+    r.set_defaults(fn=_cmd_reproduce)
+    return p
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not v > 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+    return v
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.fn(args) or 0)
+    except TsfaultError as exc:
+        print(f"tsfault: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,85 @@
+"""Numbers that summarise a run: fault-estimation and state-estimation errors on a window."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from tsfault.errors import InvalidValueError
+from tsfault.sim.result import SimulationResult
+
+DEFAULT_WINDOW = (4.0, 10.0)
+
+
+def _window_mask(t: np.ndarray, window: tuple[float, float]) -> np.ndarray:
+    lo, hi = window
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise InvalidValueError(f"eval_window = {window}; expected two finite times lo < hi")
+    return (t >= lo - 1e-12) & (t <= hi + 1e-12)
+
+
+def _per_column(err: np.ndarray, fn) -> list[float | None] | None:
+    if err.shape[0] == 0 or err.shape[1] == 0:
+        return None
+    out: list[float | None] = []
+    for j in range(err.shape[1]):
+        col = err[:, j]
+        out.append(float(fn(col)) if np.all(np.isfinite(col)) else None)
+    return out
+
+
+def rmse(err: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(err))))
+
+
+def fault_errors(result: SimulationResult, window=DEFAULT_WINDOW) -> dict[str, Any]:
+    """``fault_rmse``, ``fault_bias`` (mean of ``μ̂ − μ``), ``fault_max_abs_error`` per channel."""
+    mask = _window_mask(result.t, window)
+    if not result.has_fault_estimate:
+        return {"fault_rmse": None, "fault_bias": None, "fault_max_abs_error": None}
+    err = (result.muhat - result.mu)[mask]
+    return {
+        "fault_rmse": _per_column(err, rmse),
+        "fault_bias": _per_column(err, np.mean),
+        "fault_max_abs_error": _per_column(err, lambda c: np.max(np.abs(c))),
+    }
+
+
+def state_errors(result: SimulationResult, window=DEFAULT_WINDOW) -> dict[str, Any]:
+    """``state_rmse``: RMS of ``x̂ − x`` per state on the window (None without an estimate)."""
+    mask = _window_mask(result.t, window)
+    if result.xhat.shape[1] != result.x.shape[1]:
+        return {"state_rmse": None}
+    return {"state_rmse": _per_column((result.xhat - result.x)[mask], rmse)}
+
+
+def summarise(result: SimulationResult, *, case: str, window=DEFAULT_WINDOW,
+              extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The ``metrics.json`` record of one run."""
+    window = (float(window[0]), float(window[1]))
+    mask = _window_mask(result.t, window)
+    out: dict[str, Any] = {
+        "case": case,
+        "estimator": result.meta.get("estimator", "none"),
+        "controller": result.meta.get("controller", "none"),
+        "method": result.method,
+        "dt": result.dt,
+        "steps": result.steps,
+        "t_final": result.steps * result.dt,
+        "eval_window": list(window),
+        "eval_samples": int(mask.sum()),
+    }
+    out.update(fault_errors(result, window))
+    out.update(state_errors(result, window))
+    out.update({
+        "status": result.status,
+        "diverged": result.diverged,
+        "diverged_at": result.diverged_at,
+        "message": result.message,
+        "wall_time_s": result.wall_time_s,
+    })
+    if extra:
+        out.update(extra)
+    return out
