@@ -57,13 +57,18 @@ def premise_tape(premise: Premise, plant: NonlinearPlant) -> Tape:
 def premise_tuple(premise: Premise, plant: NonlinearPlant, source: str) -> tuple:
     arr = premise.arrays()
     code, regs, out = tape_tuple(premise_tape(premise, plant))
-    return (code, regs, out, arr.lo, arr.hi, arr.mf_kind, arr.mf_par, arr.rule_sets,
+    return (code, regs, out, _w(arr.lo), _w(arr.hi), _w(arr.mf_kind, np.int64), _w(arr.mf_par),
+            _w(arr.rule_sets, np.int64),
             0 if source == "state" else 1)
 
 
+def _w(a, dtype=float) -> np.ndarray:
+    """A writable C-contiguous copy: one array type per argument keeps one compiled kernel."""
+    return np.array(a, dtype=dtype, order="C", copy=True)
+
+
 def ts_tuple(model: TSModel) -> tuple:
-    return (np.ascontiguousarray(model.A), np.ascontiguousarray(model.B),
-            np.ascontiguousarray(model.C))
+    return (_w(model.A), _w(model.B), _w(model.C))
 
 
 def check_model_matches_plant(model: TSModel, plant: NonlinearPlant) -> None:
@@ -91,7 +96,7 @@ def controller_tuple(controller, plant: NonlinearPlant, model: TSModel | None) -
             raise ShapeError(
                 f"PDC gains have shape {controller.gains.shape}; expected ({L}, {m}, {n})"
             )
-        return (1, np.ascontiguousarray(controller.gains), *_empty_tape(n + 1), fb)
+        return (1, _w(controller.gains), *_empty_tape(n + 1), fb)
     if isinstance(controller, ExpressionController):
         if len(controller.exprs) != m:
             raise ShapeError(
@@ -114,5 +119,5 @@ def estimator_tuples(estimator, plant: NonlinearPlant) -> tuple[tuple, tuple, tu
         return (0, np.zeros((1, n, p)), False, 0), filt_none, recon_none, 0
     if isinstance(estimator, TSLuenbergerObserver):
         check_model_matches_plant(estimator.model, plant)
-        return ((1, np.ascontiguousarray(estimator.gains), False, n), filt_none, recon_none, n)
+        return ((1, _w(estimator.gains), False, n), filt_none, recon_none, n)
     raise TypeError(f"unsupported estimator {type(estimator).__name__}")
