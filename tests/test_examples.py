@@ -115,14 +115,14 @@ def test_ex1_constants():
 
 def test_ex1_faults_are_literal():
     t = np.array([0.0, 2.999, 3.0, 3.25, 7.5, 10.0])
-    const = ex1.fault_values("constant", t)[:, 0]
+    const = ex1.fault_profile("constant").values(t)[:, 0]
     assert np.array_equal(const, [0, 0, 20, 20, 20, 20])
-    tv = ex1.fault_values("time-varying", t)[:, 0]
+    tv = ex1.fault_profile("time-varying").values(t)[:, 0]
     assert np.allclose(tv, np.where(t >= 3, 20 * np.sin(np.pi * t), 0.0), atol=1e-12)
     assert math.isclose(tv[3], 20 * math.sin(math.pi * 3.25))  # not sin(pi * 0.25)
     assert tv[3] < 0
     with pytest.raises(UnknownCaseError):
-        ex1.fault_values("ramp", t)
+        ex1.fault_profile("ramp").values(t)
 
 
 # --------------------------------------------------------------------------------------------
@@ -216,7 +216,7 @@ def test_ex2_published_differs_from_jacobian_at_origin():
 
 def test_ex2_faults_and_constants():
     t = np.array([0.0, 2.9, 3.0, 3.0 + math.pi / 4, 10.0])
-    mu = ex2.fault_values("paper", t)
+    mu = ex2.fault_profile("paper").values(t)
     assert mu.shape == (5, 2)
     assert np.allclose(mu[:, 0], [0, 0, 0, 50, 50 * math.sin(14)], atol=1e-12)
     assert np.allclose(mu[:, 1], [0, 0, 0, 50 * (1 - math.exp(-math.pi)), 50 * (1 - math.exp(-28))])

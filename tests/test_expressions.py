@@ -13,8 +13,11 @@ SYMS = {"x1": x1, "x2": x2, "u": u}
 def test_parses_the_example_1_equation():
     text = "(-21.96 + 21.96*cos(x1))*sin(x1) + (6.1 - 5.55*cos(x1))*x2 + u/(1.54 - 0.54*cos(x1))"
     got = parse_expression(text, SYMS)
-    want = ((-21.96 + 21.96 * sp.cos(x1)) * sp.sin(x1) + (6.1 - 5.55 * sp.cos(x1)) * x2
-            + u / (1.54 - 0.54 * sp.cos(x1)))
+    want = (
+        (-21.96 + 21.96 * sp.cos(x1)) * sp.sin(x1)
+        + (6.1 - 5.55 * sp.cos(x1)) * x2
+        + u / (1.54 - 0.54 * sp.cos(x1))
+    )
     assert sp.simplify(got - want) == 0
 
 

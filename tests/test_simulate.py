@@ -35,11 +35,15 @@ def test_integrators_converge_at_their_order(method, order):
 
 
 def test_nonlinear_plant_matches_solve_ivp():
-    pend = NonlinearPlant("pendulum", (x1, x2), (u,), (x2, -9.8 * sp.sin(x1) - 0.1 * x2 + u),
-                          (x1,))
+    pend = NonlinearPlant("pendulum", (x1, x2), (u,), (x2, -9.8 * sp.sin(x1) - 0.1 * x2 + u), (x1,))
     r = simulate(pend, Scenario(x0=(1.0, 0.0), t_final=3.0, dt=1e-3))
-    ref = solve_ivp(lambda _t, s: [s[1], -9.8 * math.sin(s[0]) - 0.1 * s[1]], (0, 3), [1.0, 0.0],
-                    rtol=1e-11, atol=1e-12)
+    ref = solve_ivp(
+        lambda _t, s: [s[1], -9.8 * math.sin(s[0]) - 0.1 * s[1]],
+        (0, 3),
+        [1.0, 0.0],
+        rtol=1e-11,
+        atol=1e-12,
+    )
     np.testing.assert_allclose(r.x[-1], ref.y[:, -1], atol=1e-8)
 
 
@@ -58,7 +62,7 @@ def test_fault_enters_as_u_plus_mu():
 def test_step_fault_switches_on_the_grid():
     fault = step_fault(20.0, 3.0)
     r = simulate(LINEAR, Scenario(x0=(0, 0), t_final=4.0, dt=1e-2, fault=fault))
-    k3 = int(round(3.0 / 1e-2))
+    k3 = round(3.0 / 1e-2)
     assert r.mu[k3 - 1, 0] == 0.0 and r.mu[k3, 0] == 20.0
     np.testing.assert_allclose(r.mu[:, 0], fault.values(r.t)[:, 0])
 
@@ -82,8 +86,12 @@ def test_pdc_and_expression_controllers_agree():
     model = TSModel.linear(A, B, C)
     K = np.array([[[-1.0, -2.0]]])
     sc = Scenario(x0=(1.0, 0.0), t_final=2.0, dt=1e-3)
-    r1 = simulate(LINEAR, sc, controller=PDCController(K, feedback="state"),
-                  estimator=TSLuenbergerObserver(model, np.zeros((1, 2, 1))))
+    r1 = simulate(
+        LINEAR,
+        sc,
+        controller=PDCController(K, feedback="state"),
+        estimator=TSLuenbergerObserver(model, np.zeros((1, 2, 1))),
+    )
     law = ExpressionController((-1.0 * x1 - 2.0 * x2,), (x1, x2), t, feedback="state")
     r2 = simulate(LINEAR, sc, controller=law)
     np.testing.assert_allclose(r1.x, r2.x, atol=1e-12)
@@ -124,3 +132,20 @@ def test_bad_shapes_are_named():
     model = TSModel.linear(A, B, C)
     with pytest.raises(ShapeError, match="observer gains K"):
         TSLuenbergerObserver(model, np.zeros((1, 2, 2)))
+
+
+def test_nan_is_reported_as_diverged():
+    sq = NonlinearPlant("sqrt", (x1,), (u,), (-sp.sqrt(x1),), (x1,))
+    r = simulate(sq, Scenario(x0=(0.5,), t_final=3.0, dt=1e-2))  # x1 = (sqrt(.5) - t/2)^2 hits 0
+    assert r.diverged and "non-finite" in r.message
+
+
+def test_leaving_the_declared_region_is_measured_not_fatal():
+    from tsfault.metrics import summarise
+
+    drift = NonlinearPlant("drift", (x1,), (u,), (1 + 0 * x1 + u,), (x1,), bounds=((-1.0, 1.0),))
+    r = simulate(drift, Scenario(x0=(0.0,), t_final=3.0, dt=1e-3))
+    assert r.status == "ok"
+    m = summarise(r, case="drift", window=(0.0, 3.0))
+    assert abs(m["region_exit_t"] - 1.0) < 2e-3
+    assert abs(m["outside_region_s"] - 2.0) < 5e-3

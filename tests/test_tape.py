@@ -14,11 +14,12 @@ from tsfault.model.tape import compile_tape
 x, y, z = sp.symbols("x y z")
 
 EXPRS = [
-    (-21.96 + 21.96 * sp.cos(x)) * sp.sin(x) + (6.1 - 5.55 * sp.cos(x)) * y
+    (-21.96 + 21.96 * sp.cos(x)) * sp.sin(x)
+    + (6.1 - 5.55 * sp.cos(x)) * y
     + z / (1.54 - 0.54 * sp.cos(x)),
     x**-3 / 2 + sp.sqrt(y**2 + 1) - sp.Rational(3, 7) * x,
     sp.atan2(x, y) + sp.Max(x, y, z) - sp.Min(x, z),
-    sp.exp(-x**2) * sp.tanh(y) + sp.Abs(z) ** 1.5 + sp.sign(x - y),
+    sp.exp(-(x**2)) * sp.tanh(y) + sp.Abs(z) ** 1.5 + sp.sign(x - y),
     sp.sinh(x / 3) + sp.cosh(y / 4) + sp.atan(z) + sp.tan(x / 5),
     (x * y - z) ** 5 / (1 + x**2) ** 2,
     sp.Heaviside(x) * y + sp.log(1 + y**2) + sp.asin(sp.tanh(z)) + sp.acos(sp.tanh(x)),
@@ -61,7 +62,7 @@ def test_unsupported_function_named():
 
 
 def test_infinite_constant_rejected():
-    with pytest.raises(ExpressionError, match="zoo|infinity|non-finite"):
+    with pytest.raises(ExpressionError, match=r"zoo|infinity|non-finite"):
         compile_tape([x + sp.zoo], [x])
 
 

@@ -27,10 +27,19 @@ def _run_case(name: str, out: Path | None, *, dt, t_final, seed, method, quiet: 
     from tsfault.sim.simulate import simulate
 
     setup = build_case(name, dt=dt, t_final=t_final, seed=seed, method=method)
-    result = simulate(setup.plant, setup.scenario, estimator=setup.estimator,
-                      controller=setup.controller, xhat0=setup.xhat0)
-    metrics = summarise(result, case=name, window=setup.eval_window,
-                        extra={"seed": setup.scenario.seed, **setup.notes})
+    result = simulate(
+        setup.plant,
+        setup.scenario,
+        estimator=setup.estimator,
+        controller=setup.controller,
+        xhat0=setup.xhat0,
+    )
+    metrics = summarise(
+        result,
+        case=name,
+        window=setup.eval_window,
+        extra={"seed": setup.scenario.seed, **setup.notes},
+    )
     if out is not None:
         write_json(metrics, out / "metrics.json")
         write_trajectory(result, out / "trajectory.csv")
@@ -48,19 +57,30 @@ def _fmt(values) -> str:
 
 
 def _print_metrics(m: dict) -> None:
-    print(f"case {m['case']}: estimator {m['estimator']}, {m['steps']} steps of {m['dt']:g} s "
-          f"({m['method']}), {m['wall_time_s']:.3f} s wall")
+    print(
+        f"case {m['case']}: estimator {m['estimator']}, {m['steps']} steps of {m['dt']:g} s "
+        f"({m['method']}), {m['wall_time_s']:.3f} s wall"
+    )
     print(f"  status      {m['status']}{(': ' + m['message']) if m['message'] else ''}")
     w = m["eval_window"]
     print(f"  window      [{w[0]:g}, {w[1]:g}] s")
-    print(f"  fault rmse  {_fmt(m['fault_rmse'])}   bias {_fmt(m['fault_bias'])}   "
-          f"max |err| {_fmt(m['fault_max_abs_error'])}")
+    print(
+        f"  fault rmse  {_fmt(m['fault_rmse'])}   bias {_fmt(m['fault_bias'])}   "
+        f"max |err| {_fmt(m['fault_max_abs_error'])}"
+    )
     print(f"  state rmse  {_fmt(m['state_rmse'])}")
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    _run_case(args.case, Path(args.out) if args.out else None, dt=args.dt,
-              t_final=args.t_final, seed=args.seed, method=args.method, quiet=False)
+    _run_case(
+        args.case,
+        Path(args.out) if args.out else None,
+        dt=args.dt,
+        t_final=args.t_final,
+        seed=args.seed,
+        method=args.method,
+        quiet=False,
+    )
     return 0
 
 
@@ -75,13 +95,16 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     for name in progress:
         if hasattr(progress, "set_postfix_str"):
             progress.set_postfix_str(name)
-        summary.append(_run_case(name, out / name, dt=None, t_final=None, seed=None,
-                                 method=None, quiet=True))
+        summary.append(
+            _run_case(name, out / name, dt=None, t_final=None, seed=None, method=None, quiet=True)
+        )
     write_json(summary, out / "summary.json")
     for m in summary:
         status = m["status"] if not m["diverged"] else f"diverged at {m['diverged_at']:.4g} s"
-        print(f"{m['case']:<28} fault rmse {_fmt(m['fault_rmse']):<24} "
-              f"state rmse {_fmt(m['state_rmse']):<40} {status}")
+        print(
+            f"{m['case']:<28} fault rmse {_fmt(m['fault_rmse']):<24} "
+            f"state rmse {_fmt(m['state_rmse']):<40} {status}"
+        )
     print(f"wrote {out / 'summary.json'} ({len(summary)} cases)")
     return 0
 
@@ -141,6 +164,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:  # e.g. `tsfault cases | head`
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -15,15 +15,22 @@ from tsfault.sim.result import SimulationResult
 def trajectory_columns(result: SimulationResult) -> list[str]:
     """Column names: ``t, x1.., xhat1.., u1.., y1.., mu1.., muhat1..``."""
     cols = ["t"]
-    for prefix, arr in (("x", result.x), ("xhat", result.xhat), ("u", result.u),
-                        ("y", result.y), ("mu", result.mu), ("muhat", result.muhat)):
+    for prefix, arr in (
+        ("x", result.x),
+        ("xhat", result.xhat),
+        ("u", result.u),
+        ("y", result.y),
+        ("mu", result.mu),
+        ("muhat", result.muhat),
+    ):
         cols += [f"{prefix}{j + 1}" for j in range(arr.shape[1])]
     return cols
 
 
 def trajectory_array(result: SimulationResult) -> np.ndarray:
-    return np.column_stack([result.t, result.x, result.xhat, result.u, result.y, result.mu,
-                            result.muhat])
+    return np.column_stack(
+        [result.t, result.x, result.xhat, result.u, result.y, result.mu, result.muhat]
+    )
 
 
 def write_trajectory(result: SimulationResult, path: Path, *, every: int = 1) -> Path:
@@ -31,8 +38,14 @@ def write_trajectory(result: SimulationResult, path: Path, *, every: int = 1) ->
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     data = trajectory_array(result)[:: max(int(every), 1)]
-    np.savetxt(path, data, delimiter=",", header=",".join(trajectory_columns(result)),
-               comments="", fmt="%.10g")
+    np.savetxt(
+        path,
+        data,
+        delimiter=",",
+        header=",".join(trajectory_columns(result)),
+        comments="",
+        fmt="%.10g",
+    )
     return path
 
 

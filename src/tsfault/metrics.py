@@ -55,8 +55,30 @@ def state_errors(result: SimulationResult, window=DEFAULT_WINDOW) -> dict[str, A
     return {"state_rmse": _per_column((result.xhat - result.x)[mask], rmse)}
 
 
-def summarise(result: SimulationResult, *, case: str, window=DEFAULT_WINDOW,
-              extra: dict[str, Any] | None = None) -> dict[str, Any]:
+def region_excursion(result: SimulationResult) -> dict[str, Any]:
+    """When the plant state first left its declared region, and for how long it was outside."""
+    region = result.meta.get("region")
+    if region is None or result.t.size == 0:
+        return {"region_exit_t": None, "outside_region_s": None}
+    lo = np.array([r[0] for r in region])
+    hi = np.array([r[1] for r in region])
+    outside = np.any((result.x < lo) | (result.x > hi), axis=1)
+    first = float(result.t[np.argmax(outside)]) if outside.any() else None
+    return {
+        "region_exit_t": first,
+        "outside_region_s": float(
+            outside.sum() * (result.t[1] - result.t[0] if result.t.size > 1 else 0.0)
+        ),
+    }
+
+
+def summarise(
+    result: SimulationResult,
+    *,
+    case: str,
+    window=DEFAULT_WINDOW,
+    extra: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     """The ``metrics.json`` record of one run."""
     window = (float(window[0]), float(window[1]))
     mask = _window_mask(result.t, window)
@@ -73,13 +95,16 @@ def summarise(result: SimulationResult, *, case: str, window=DEFAULT_WINDOW,
     }
     out.update(fault_errors(result, window))
     out.update(state_errors(result, window))
-    out.update({
-        "status": result.status,
-        "diverged": result.diverged,
-        "diverged_at": result.diverged_at,
-        "message": result.message,
-        "wall_time_s": result.wall_time_s,
-    })
+    out.update(region_excursion(result))
+    out.update(
+        {
+            "status": result.status,
+            "diverged": result.diverged,
+            "diverged_at": result.diverged_at,
+            "message": result.message,
+            "wall_time_s": result.wall_time_s,
+        }
+    )
     if extra:
         out.update(extra)
     return out

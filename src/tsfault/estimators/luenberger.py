@@ -52,8 +52,9 @@ class TSLuenbergerObserver:
     def __post_init__(self) -> None:
         m = self.model
         object.__setattr__(
-            self, "gains", gain_stack("observer gains K", self.gains, m.n_rules, m.n_states,
-                                      m.n_outputs)
+            self,
+            "gains",
+            gain_stack("observer gains K", self.gains, m.n_rules, m.n_states, m.n_outputs),
         )
         check_premise_source(self.premise_source)
 

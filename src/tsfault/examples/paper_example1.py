@@ -34,6 +34,7 @@ from tsfault.model.local import local_approximation
 from tsfault.model.membership import FuzzyPartition, MembershipFunction, Premise
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.ts_model import TSModel
+from tsfault.sim.signals import FaultProfile, FaultTerm
 
 __all__ = [
     "BETA",
@@ -48,7 +49,7 @@ __all__ = [
     "T_FINAL",
     "X0",
     "XHAT0",
-    "fault_values",
+    "fault_profile",
     "plant",
     "premise",
     "substitutions",
@@ -88,76 +89,28 @@ XHAT0 = _frozen([0.0, 0.0])
 #: Final time of the simulations [s].
 T_FINAL = 10.0
 
-#: Fault scenarios as plain data: scenario name -> one profile per faulty input channel.
-#: Profile kinds: ``"step"``: ``amplitude`` for ``t >= onset``; ``"sine"``:
-#: ``amplitude * sin(omega * (t - time_origin))`` for ``t >= onset``; zero before ``onset``.
-#: ``end`` is the end of the interval the paper states (``3 <= t <= 10``).
-#: The time-varying fault is LITERALLY ``20 sin(pi t)`` (time_origin 0), as printed, not
-#: ``20 sin(pi (t - 3))``; since ``sin(3 pi) = 0`` the fault is still continuous at t = 3.
-FAULTS: Mapping[str, tuple[Mapping[str, Any], ...]] = types.MappingProxyType(
+#: Fault scenarios: name -> the actuator fault ``mu(t)``.
+#: "constant": mu = 0 for 0 <= t < 3, 20 for 3 <= t <= 10.
+#: "time-varying": mu = 0 for 0 <= t < 3, 20 sin(pi t) for 3 <= t <= 10 -- LITERALLY
+#: ``20 sin(pi t)`` (time origin 0), as printed, not ``20 sin(pi (t - 3))``; since
+#: ``sin(3 pi) = 0`` the fault is still continuous at t = 3.
+FAULTS: Mapping[str, FaultProfile] = types.MappingProxyType(
     {
-        "constant": (
-            types.MappingProxyType(
-                {
-                    "channel": 0,
-                    "kind": "step",
-                    "onset": 3.0,
-                    "end": 10.0,
-                    "amplitude": 20.0,
-                    "formula": "mu(t) = 0 for 0 <= t < 3; 20 for 3 <= t <= 10",
-                }
-            ),
-        ),
-        "time-varying": (
-            types.MappingProxyType(
-                {
-                    "channel": 0,
-                    "kind": "sine",
-                    "onset": 3.0,
-                    "end": 10.0,
-                    "amplitude": 20.0,
-                    "omega": math.pi,
-                    "time_origin": 0.0,
-                    "formula": "mu(t) = 0 for 0 <= t < 3; 20 sin(pi t) for 3 <= t <= 10",
-                }
-            ),
+        "constant": FaultProfile(1, (FaultTerm("constant", 0, 20.0, t_on=3.0),), "constant"),
+        "time-varying": FaultProfile(
+            1, (FaultTerm("sine", 0, 20.0, t_on=3.0, t_ref=0.0, omega=math.pi),), "time-varying"
         ),
     }
 )
 
 
-def _profile_values(profile: Mapping[str, Any], t: np.ndarray) -> np.ndarray:
-    """Values of one fault profile at times ``t`` (n_t,); zero before ``onset``."""
-    out = np.zeros_like(t)
-    on = t >= profile["onset"]
-    ta = t[on] - profile.get("time_origin", 0.0)
-    kind = profile["kind"]
-    if kind == "step":
-        out[on] = profile["amplitude"]
-    elif kind == "sine":
-        out[on] = profile["amplitude"] * np.sin(profile["omega"] * ta)
-    elif kind == "exp_rise":
-        out[on] = profile["amplitude"] * (1.0 - np.exp(-profile["rate"] * ta))
-    else:  # pragma: no cover - data above only uses known kinds
-        raise UnknownCaseError(f"fault kind {kind!r}; expected 'step', 'sine' or 'exp_rise'")
-    return out
-
-
-def fault_values(scenario: str, t: Any) -> np.ndarray:
-    """Reference values of fault scenario ``scenario`` at times ``t`` (n_t,); shape (n_t, m).
-
-    A plain evaluation of :data:`FAULTS` for tests and plots (the simulator uses its own
-    signal types built from the same data).
-    """
-    if scenario not in FAULTS:
+def fault_profile(name: str) -> FaultProfile:
+    """The fault scenario ``name`` of :data:`FAULTS` as a simulator signal."""
+    if name not in FAULTS:
         raise UnknownCaseError(
-            f"Example 1 fault scenario {scenario!r} does not exist; expected one of {list(FAULTS)}"
+            f"Example 1 fault scenario {name!r} does not exist; expected one of {list(FAULTS)}"
         )
-    tt = np.atleast_1d(np.asarray(t, dtype=np.float64))
-    out = np.zeros((tt.shape[0], 1))
-    for prof in FAULTS[scenario]:
-        out[:, prof["channel"]] += _profile_values(prof, tt)
-    return out
+    return FAULTS[name]
 
 
 def plant() -> NonlinearPlant:

@@ -28,14 +28,16 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from tsfault.control.backstepping import DEFAULT_K1, DEFAULT_K2, backstepping_tracking_law
+from tsfault.control.backstepping import backstepping_tracking_law
 from tsfault.errors import InvalidValueError, UnknownCaseError
 from tsfault.model.local import LinearisationInfo, jacobian_linearisation
 from tsfault.model.membership import Premise, triangular_partition
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.ts_model import TSModel
+from tsfault.sim.signals import FaultProfile, FaultTerm
 
 __all__ = [
+    "BACKSTEPPING_GAINS",
     "FAULTS",
     "NOISE_POWER",
     "PAPER_OBSERVER_GAINS",
@@ -50,7 +52,7 @@ __all__ = [
     "T",
     "backstepping_controller",
     "derived_linearisation",
-    "fault_values",
+    "fault_profile",
     "mechanics",
     "plant",
     "premise",
@@ -91,70 +93,29 @@ REFERENCE = (sp.sin(T / 2), sp.sin(T / 2))
 _C = (-math.pi / 2, 0.0, math.pi / 2)
 RULE_CENTRES = _frozen([[a, b] for a in _C for b in _C])
 
-#: Fault scenarios as plain data (see paper_example1.FAULTS for the kinds):
-#: mu1 = 50 sin(2 (t - 3)), mu2 = 50 (1 - exp(-4 (t - 3))), both for t >= 3, zero before.
-FAULTS: Mapping[str, tuple[Mapping[str, Any], ...]] = types.MappingProxyType(
+#: Fault scenarios: name -> the actuator faults ``mu(t)``.
+#: "paper": mu1 = 50 sin(2 (t - 3)), mu2 = 50 (1 - exp(-4 (t - 3))), both for t >= 3, zero before.
+FAULTS: Mapping[str, FaultProfile] = types.MappingProxyType(
     {
-        "paper": (
-            types.MappingProxyType(
-                {
-                    "channel": 0,
-                    "kind": "sine",
-                    "onset": 3.0,
-                    "end": 10.0,
-                    "amplitude": 50.0,
-                    "omega": 2.0,
-                    "time_origin": 3.0,
-                    "formula": "mu1(t) = 0 for 0 <= t < 3; 50 sin(2 (t - 3)) for 3 <= t <= 10",
-                }
+        "paper": FaultProfile(
+            2,
+            (
+                FaultTerm("sine", 0, 50.0, t_on=3.0, t_ref=3.0, omega=2.0),
+                FaultTerm("exp_rise", 1, 50.0, t_on=3.0, t_ref=3.0, rate=4.0),
             ),
-            types.MappingProxyType(
-                {
-                    "channel": 1,
-                    "kind": "exp_rise",
-                    "onset": 3.0,
-                    "end": 10.0,
-                    "amplitude": 50.0,
-                    "rate": 4.0,
-                    "time_origin": 3.0,
-                    "formula": (
-                        "mu2(t) = 0 for 0 <= t < 3; 50 (1 - exp(-4 (t - 3))) for 3 <= t <= 10"
-                    ),
-                }
-            ),
+            "paper",
         ),
     }
 )
 
 
-def _profile_values(profile: Mapping[str, Any], t: np.ndarray) -> np.ndarray:
-    """Values of one fault profile at times ``t`` (n_t,); zero before ``onset``."""
-    out = np.zeros_like(t)
-    on = t >= profile["onset"]
-    ta = t[on] - profile.get("time_origin", 0.0)
-    kind = profile["kind"]
-    if kind == "step":
-        out[on] = profile["amplitude"]
-    elif kind == "sine":
-        out[on] = profile["amplitude"] * np.sin(profile["omega"] * ta)
-    elif kind == "exp_rise":
-        out[on] = profile["amplitude"] * (1.0 - np.exp(-profile["rate"] * ta))
-    else:  # pragma: no cover - data above only uses known kinds
-        raise UnknownCaseError(f"fault kind {kind!r}; expected 'step', 'sine' or 'exp_rise'")
-    return out
-
-
-def fault_values(scenario: str, t: Any) -> np.ndarray:
-    """Reference values of fault scenario ``scenario`` at times ``t`` (n_t,); shape (n_t, 2)."""
-    if scenario not in FAULTS:
+def fault_profile(name: str) -> FaultProfile:
+    """The fault scenario ``name`` of :data:`FAULTS` as a simulator signal."""
+    if name not in FAULTS:
         raise UnknownCaseError(
-            f"Example 2 fault scenario {scenario!r} does not exist; expected one of {list(FAULTS)}"
+            f"Example 2 fault scenario {name!r} does not exist; expected one of {list(FAULTS)}"
         )
-    tt = np.atleast_1d(np.asarray(t, dtype=np.float64))
-    out = np.zeros((tt.shape[0], 2))
-    for prof in FAULTS[scenario]:
-        out[:, prof["channel"]] += _profile_values(prof, tt)
-    return out
+    return FAULTS[name]
 
 
 # --------------------------------------------------------------------------------------------
@@ -219,12 +180,18 @@ def premise() -> Premise:
     return Premise.grid(("x1", "x2"), parts)
 
 
+#: Backstepping gains (k1, k2) of the Example 2 cases: the smallest of {5, 10, 20} that keeps
+#: both joints in the premise range [-pi/2, pi/2] under the paper's faults (docs/paper-notes.md).
+BACKSTEPPING_GAINS = (10.0, 10.0)
+
+
 def backstepping_controller(
-    *, k1: float = DEFAULT_K1, k2: float = DEFAULT_K2
+    *, k1: float = BACKSTEPPING_GAINS[0], k2: float = BACKSTEPPING_GAINS[1]
 ) -> tuple[sp.Expr, sp.Expr]:
     """Backstepping torque tracking :data:`REFERENCE`, in the symbols x1..x4 and :data:`T`.
 
-    The paper cites Xu et al. (2011b) for k1, k2 without values; k1 = k2 = 5 is our choice.
+    The paper cites Xu et al. (2011b) for k1, k2 without values; :data:`BACKSTEPPING_GAINS`
+    is our choice.
     """
     mass, cor, grav, q, qd = mechanics()
     tau = backstepping_tracking_law(mass, cor, grav, q, qd, reference=REFERENCE, t=T, k1=k1, k2=k2)

@@ -22,17 +22,33 @@ MAX_DEPTH = 60
 MAX_EXPONENT = 64
 
 FUNCTIONS: Mapping[str, object] = {
-    "sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "exp": sp.exp, "log": sp.log,
-    "sqrt": sp.sqrt, "abs": sp.Abs, "Abs": sp.Abs, "sign": sp.sign, "tanh": sp.tanh,
-    "atan": sp.atan, "asin": sp.asin, "acos": sp.acos, "sinh": sp.sinh, "cosh": sp.cosh,
-    "atan2": sp.atan2, "min": sp.Min, "max": sp.Max, "heaviside": sp.Heaviside,
+    "sin": sp.sin,
+    "cos": sp.cos,
+    "tan": sp.tan,
+    "exp": sp.exp,
+    "log": sp.log,
+    "sqrt": sp.sqrt,
+    "abs": sp.Abs,
+    "Abs": sp.Abs,
+    "sign": sp.sign,
+    "tanh": sp.tanh,
+    "atan": sp.atan,
+    "asin": sp.asin,
+    "acos": sp.acos,
+    "sinh": sp.sinh,
+    "cosh": sp.cosh,
+    "atan2": sp.atan2,
+    "min": sp.Min,
+    "max": sp.Max,
+    "heaviside": sp.Heaviside,
 }
 _ARITY = {"atan2": (2, 2), "min": (2, 16), "max": (2, 16)}
 CONSTANTS: Mapping[str, sp.Expr] = {"pi": sp.pi, "e": sp.E}
 
 
-def parse_expression(text: str, symbols: Mapping[str, sp.Symbol], *, what: str = "expression"
-                     ) -> sp.Expr:
+def parse_expression(
+    text: str, symbols: Mapping[str, sp.Symbol], *, what: str = "expression"
+) -> sp.Expr:
     """Parse ``text`` into a sympy expression over the declared ``symbols``.
 
     ``what`` names the expression in error messages (e.g. ``"equation for x1'"``).
@@ -86,8 +102,10 @@ class _Walker:
             return self.binop(node, depth)
         if isinstance(node, ast.Call):
             return self.call(node, depth)
-        raise self.fail(f"{type(node).__name__} is not allowed (only numbers, names, + - * / ** "
-                        f"and the functions {', '.join(sorted(FUNCTIONS))})")
+        raise self.fail(
+            f"{type(node).__name__} is not allowed (only numbers, names, + - * / ** "
+            f"and the functions {', '.join(sorted(FUNCTIONS))})"
+        )
 
     def binop(self, node: ast.BinOp, depth: int) -> sp.Expr:
         a = self.visit(node.left, depth + 1)
@@ -120,8 +138,10 @@ class _Walker:
         name = node.func.id
         lo, hi = _ARITY.get(name, (1, 1))
         if not lo <= len(node.args) <= hi:
-            raise self.fail(f"{name} takes {lo if lo == hi else f'{lo} to {hi}'} argument(s), "
-                            f"found {len(node.args)}")
+            raise self.fail(
+                f"{name} takes {lo if lo == hi else f'{lo} to {hi}'} argument(s), "
+                f"found {len(node.args)}"
+            )
         args = [self.visit(a, depth + 1) for a in node.args]
         out = FUNCTIONS[name](*args)
         if out.has(sp.zoo, sp.oo, -sp.oo, sp.nan):

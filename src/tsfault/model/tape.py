@@ -49,9 +49,10 @@ _BINARY = {sp.atan2: ATAN2}
 _NARY = {sp.Min: MIN, sp.Max: MAX}
 
 #: Names of the functions a tape can evaluate (the same set the config parser accepts).
-SUPPORTED_FUNCTIONS = tuple(
-    sorted(f.__name__ for f in (*_UNARY, *_BINARY, *_NARY, sp.Heaviside))
-) + ("sqrt",)
+SUPPORTED_FUNCTIONS = (
+    *sorted(f.__name__ for f in (*_UNARY, *_BINARY, *_NARY, sp.Heaviside)),
+    "sqrt",
+)
 
 
 @numba.njit(cache=True)

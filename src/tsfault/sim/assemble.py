@@ -35,8 +35,10 @@ def _empty_tape(n_in: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 @lru_cache(maxsize=64)
 def _plant_tapes(plant: NonlinearPlant) -> tuple[Tape, Tape]:
     v = sp.symbols(f"_v0:{plant.n_inputs}")
-    f = [e.subs(dict(zip(plant.inputs, v, strict=True)), simultaneous=True)
-         for e in plant.f_numeric()]
+    f = [
+        e.subs(dict(zip(plant.inputs, v, strict=True)), simultaneous=True)
+        for e in plant.f_numeric()
+    ]
     return compile_tape(f, (*plant.states, *v)), compile_tape(plant.h_numeric(), plant.states)
 
 
@@ -49,17 +51,26 @@ def plant_tuple(plant: NonlinearPlant) -> tuple:
 def premise_tape(premise: Premise, plant: NonlinearPlant) -> Tape:
     """Compile the premise variables (strings over the plant's state names) to a tape."""
     symbols = {str(s): s for s in plant.states}
-    exprs = [parse_expression(v, symbols, what=f"premise variable {v!r}")
-             for v in premise.variables]
+    exprs = [
+        parse_expression(v, symbols, what=f"premise variable {v!r}") for v in premise.variables
+    ]
     return compile_tape(exprs, plant.states)
 
 
 def premise_tuple(premise: Premise, plant: NonlinearPlant, source: str) -> tuple:
     arr = premise.arrays()
     code, regs, out = tape_tuple(premise_tape(premise, plant))
-    return (code, regs, out, _w(arr.lo), _w(arr.hi), _w(arr.mf_kind, np.int64), _w(arr.mf_par),
-            _w(arr.rule_sets, np.int64),
-            0 if source == "state" else 1)
+    return (
+        code,
+        regs,
+        out,
+        _w(arr.lo),
+        _w(arr.hi),
+        _w(arr.mf_kind, np.int64),
+        _w(arr.mf_par),
+        _w(arr.rule_sets, np.int64),
+        0 if source == "state" else 1,
+    )
 
 
 def _w(a, dtype=float) -> np.ndarray:
@@ -112,8 +123,13 @@ def controller_tuple(controller, plant: NonlinearPlant, model: TSModel | None) -
 def estimator_tuples(estimator, plant: NonlinearPlant) -> tuple[tuple, tuple, tuple, int]:
     """``(est, filt, recon, n_e)`` for the kernel."""
     n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
-    recon_none = (0, np.zeros((1, m, p)), np.zeros((1, p, n)), *_empty_tape(n),
-                  np.zeros(p, dtype=np.int64))
+    recon_none = (
+        0,
+        np.zeros((1, m, p)),
+        np.zeros((1, p, n)),
+        *_empty_tape(n),
+        np.zeros(p, dtype=np.int64),
+    )
     filt_none = (1.0, 0)
     if estimator is None:
         return (0, np.zeros((1, n, p)), False, 0), filt_none, recon_none, 0

@@ -81,7 +81,7 @@ def _fault(t, t_step, fault, mu):
 def _held(table, dt_s, t_step):
     if table.shape[0] == 1:
         return 0
-    k = int(math.floor(t_step / dt_s + 1e-9))
+    k = math.floor(t_step / dt_s + 1e-9)
     return min(max(k, 0), table.shape[0] - 1)
 
 
@@ -215,8 +215,9 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
 
 
 @numba.njit(cache=True)
-def run(s0, dt, n_steps, method, stride, bound, plant, prem, ts, ctrl, fault, noise, est, filt,
-        recon):
+def run(
+    s0, dt, n_steps, method, stride, bound, plant, prem, ts, ctrl, fault, noise, est, filt, recon
+):
     """Integrate from ``s0``; returns ``(S, R, status, k_fail, i_fail)``.
 
     ``S`` (n_rec, n_s) augmented states and ``R`` (n_rec, 3m + p) recorded signals at every
@@ -232,8 +233,16 @@ def run(s0, dt, n_steps, method, stride, bound, plant, prem, ts, ctrl, fault, no
     n_s = s0.shape[0]
     n_z = prem[2].shape[0]
     wk = (
-        np.empty(n_z), np.empty(L), np.empty(L), np.empty(p), np.empty(p), np.empty(m),
-        np.empty(m), np.empty(m), np.empty(max(n, m)), np.zeros((order + 1, p)),
+        np.empty(n_z),
+        np.empty(L),
+        np.empty(L),
+        np.empty(p),
+        np.empty(p),
+        np.empty(m),
+        np.empty(m),
+        np.empty(m),
+        np.empty(max(n, m)),
+        np.zeros((order + 1, p)),
         np.empty(n),
     )
     n_rec = n_steps // stride + 1
@@ -264,16 +273,45 @@ def run(s0, dt, n_steps, method, stride, bound, plant, prem, ts, ctrl, fault, no
         else:
             for q in range(n_s):
                 st[q] = s[q] + 0.5 * dt * k1[q]
-            _rhs(t + 0.5 * dt, t, st, k2, junk, plant, prem, ts, ctrl, fault, noise, est, filt,
-                 recon, wk)
+            _rhs(
+                t + 0.5 * dt,
+                t,
+                st,
+                k2,
+                junk,
+                plant,
+                prem,
+                ts,
+                ctrl,
+                fault,
+                noise,
+                est,
+                filt,
+                recon,
+                wk,
+            )
             for q in range(n_s):
                 st[q] = s[q] + 0.5 * dt * k2[q]
-            _rhs(t + 0.5 * dt, t, st, k3, junk, plant, prem, ts, ctrl, fault, noise, est, filt,
-                 recon, wk)
+            _rhs(
+                t + 0.5 * dt,
+                t,
+                st,
+                k3,
+                junk,
+                plant,
+                prem,
+                ts,
+                ctrl,
+                fault,
+                noise,
+                est,
+                filt,
+                recon,
+                wk,
+            )
             for q in range(n_s):
                 st[q] = s[q] + dt * k3[q]
-            _rhs(t + dt, t, st, k4, junk, plant, prem, ts, ctrl, fault, noise, est, filt,
-                 recon, wk)
+            _rhs(t + dt, t, st, k4, junk, plant, prem, ts, ctrl, fault, noise, est, filt, recon, wk)
             for q in range(n_s):
                 s[q] += dt / 6.0 * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q])
         for q in range(n_s):

@@ -53,7 +53,9 @@ class FaultTerm:
             if not math.isfinite(getattr(self, name)):
                 raise InvalidValueError(f"fault term {name} = {getattr(self, name)} is not finite")
         if not self.t_off > self.t_on:
-            raise InvalidValueError(f"fault term t_off = {self.t_off} must exceed t_on = {self.t_on}")
+            raise InvalidValueError(
+                f"fault term t_off = {self.t_off} must exceed t_on = {self.t_on}"
+            )
         if self.channel < 0:
             raise InvalidValueError(f"fault term channel = {self.channel} must be >= 0")
 
@@ -124,27 +126,43 @@ def no_fault(n_channels: int) -> FaultProfile:
     return FaultProfile(n_channels, (), "none")
 
 
-def step_fault(amplitude: float, t_on: float, *, channel: int = 0, n_channels: int = 1,
-               t_off: float = math.inf) -> FaultProfile:
+def step_fault(
+    amplitude: float, t_on: float, *, channel: int = 0, n_channels: int = 1, t_off: float = math.inf
+) -> FaultProfile:
     """``μ = amplitude`` for ``t_on ≤ t < t_off``, else 0."""
     term = FaultTerm("constant", channel, amplitude, t_on=t_on, t_off=t_off)
     return FaultProfile(n_channels, (term,), f"step {amplitude:g} at {t_on:g}")
 
 
-def sine_fault(amplitude: float, omega: float, t_on: float, *, t_ref: float = 0.0,
-               phase: float = 0.0, channel: int = 0, n_channels: int = 1,
-               t_off: float = math.inf) -> FaultProfile:
+def sine_fault(
+    amplitude: float,
+    omega: float,
+    t_on: float,
+    *,
+    t_ref: float = 0.0,
+    phase: float = 0.0,
+    channel: int = 0,
+    n_channels: int = 1,
+    t_off: float = math.inf,
+) -> FaultProfile:
     """``μ = amplitude · sin(ω (t − t_ref) + φ)`` for ``t_on ≤ t < t_off``."""
-    term = FaultTerm("sine", channel, amplitude, t_on=t_on, t_off=t_off, t_ref=t_ref,
-                     omega=omega, phase=phase)
+    term = FaultTerm(
+        "sine", channel, amplitude, t_on=t_on, t_off=t_off, t_ref=t_ref, omega=omega, phase=phase
+    )
     return FaultProfile(n_channels, (term,), f"sine {amplitude:g} at {t_on:g}")
 
 
-def exp_rise_fault(amplitude: float, rate: float, t_on: float, *, channel: int = 0,
-                   n_channels: int = 1, t_off: float = math.inf) -> FaultProfile:
+def exp_rise_fault(
+    amplitude: float,
+    rate: float,
+    t_on: float,
+    *,
+    channel: int = 0,
+    n_channels: int = 1,
+    t_off: float = math.inf,
+) -> FaultProfile:
     """``μ = amplitude · (1 − exp(−rate (t − t_on)))`` for ``t_on ≤ t < t_off``."""
-    term = FaultTerm("exp_rise", channel, amplitude, t_on=t_on, t_off=t_off, t_ref=t_on,
-                     rate=rate)
+    term = FaultTerm("exp_rise", channel, amplitude, t_on=t_on, t_off=t_off, t_ref=t_on, rate=rate)
     return FaultProfile(n_channels, (term,), f"exp rise {amplitude:g} at {t_on:g}")
 
 
@@ -188,8 +206,9 @@ class NoiseSpec:
         return out
 
 
-def noise_table(spec: NoiseSpec | None, t_final: float, width: int,
-                rng: np.random.Generator) -> tuple[np.ndarray, float]:
+def noise_table(
+    spec: NoiseSpec | None, t_final: float, width: int, rng: np.random.Generator
+) -> tuple[np.ndarray, float]:
     """``(samples (n, width), sample_time)`` for the kernel; one zero row when ``spec`` is None."""
     if spec is None:
         return np.zeros((1, width)), math.inf
@@ -204,6 +223,7 @@ def as_profile(profile: FaultProfile | Sequence[FaultTerm] | None, n_channels: i
         profile = FaultProfile(n_channels, tuple(profile))
     if profile.n_channels != n_channels:
         raise ShapeError(
-            f"fault profile has {profile.n_channels} channel(s); the plant has {n_channels} input(s)"
+            f"fault profile has {profile.n_channels} channel(s); "
+            f"the plant has {n_channels} input(s)"
         )
     return profile

@@ -30,8 +30,9 @@ class Scenario:
 
     ``process_noise`` is added to ``ẋ`` on its state channels (the paper's ``ω(t)``);
     ``measurement_noise`` to ``y``. ``seed`` seeds a :class:`numpy.random.Generator`.
-    ``bound``: a state (plant or estimator) whose magnitude exceeds it stops the run as
-    ``diverged``; the plant's own declared bounds apply as well.
+    ``bound``: a state (plant, estimator or filter) whose magnitude exceeds it stops the run as
+    ``diverged``. The plant's declared ``bounds`` (the region of its T–S model) do not stop a
+    run: leaving the region is reported by the metrics (``region_exit_t``, ``outside_region_s``).
     """
 
     x0: tuple[float, ...]
@@ -64,19 +65,12 @@ class Scenario:
 
     @property
     def n_steps(self) -> int:
-        return int(round(self.t_final / self.dt))
+        return round(self.t_final / self.dt)
 
 
-def _state_bounds(plant: NonlinearPlant, n_s: int, bound: float) -> np.ndarray:
-    b = np.full(n_s, float(bound))
-    if plant.bounds is not None:
-        for i, (lo, hi) in enumerate(plant.bounds):
-            b[i] = min(b[i], max(abs(lo), abs(hi)))
-    return b
-
-
-def simulate(plant: NonlinearPlant, scenario: Scenario, *, estimator=None, controller=None,
-             xhat0=None) -> SimulationResult:
+def simulate(
+    plant: NonlinearPlant, scenario: Scenario, *, estimator=None, controller=None, xhat0=None
+) -> SimulationResult:
     """Simulate ``plant`` under ``scenario`` with an optional ``controller`` and ``estimator``.
 
     The plant is ``ẋ = f(x, u + μ) + ω``, ``y = h(x) + v`` (paper (2)); the estimator sees
@@ -113,13 +107,25 @@ def simulate(plant: NonlinearPlant, scenario: Scenario, *, estimator=None, contr
     if order:  # start the filter at rest on the initial output: w_1 = y(0), higher stages 0
         y0 = plant.output(scenario.x0)
         s0[n + n_e :: order] = y0
-    bound = _state_bounds(plant, s0.shape[0], scenario.bound)
+    bound = np.full(s0.shape[0], float(scenario.bound))
 
     t0 = time.perf_counter()
     S, R, status, k_fail, i_fail = kernel.run(
-        s0, scenario.dt, scenario.n_steps, METHODS[scenario.method], int(scenario.record_stride),
-        bound, plant_tuple(plant), prem, ts, ctrl, fault.arrays(),
-        (W, V, dt_w, dt_v), est, filt, recon,
+        s0,
+        scenario.dt,
+        scenario.n_steps,
+        METHODS[scenario.method],
+        int(scenario.record_stride),
+        bound,
+        plant_tuple(plant),
+        prem,
+        ts,
+        ctrl,
+        fault.arrays(),
+        (W, V, dt_w, dt_v),
+        est,
+        filt,
+        recon,
     )
     wall = time.perf_counter() - t0
     t = np.arange(S.shape[0]) * scenario.dt * scenario.record_stride
@@ -129,18 +135,36 @@ def simulate(plant: NonlinearPlant, scenario: Scenario, *, estimator=None, contr
         keep = (k_fail - 1) // scenario.record_stride + 1  # rows recorded before the failure
         diverged_at = k_fail * scenario.dt
         offending = _state_name(plant, n_e, order, i_fail)
-        why = "became non-finite" if status == kernel.STATUS_NONFINITE else (
-            f"left the bound |.| <= {bound[i_fail]:g}")
+        why = (
+            "became non-finite"
+            if status == kernel.STATUS_NONFINITE
+            else (f"left the bound |.| <= {bound[i_fail]:g}")
+        )
         message = f"diverged at t = {diverged_at:.6g} s: {offending} {why}"
     S, R, t = S[:keep], R[:keep], t[:keep]
     return SimulationResult(
-        t=t, x=S[:, :n], xhat=S[:, n : n + n_e], u=R[:, :m], y=R[:, m : m + p],
-        mu=R[:, m + p : 2 * m + p], muhat=R[:, 2 * m + p : 3 * m + p],
-        status="ok" if status == kernel.STATUS_OK else "diverged", message=message,
-        diverged_at=diverged_at, offending=offending, dt=scenario.dt, steps=scenario.n_steps,
-        method=scenario.method, wall_time_s=wall, extra_states=S[:, n + n_e :],
-        meta={"scenario": scenario.name, "estimator": getattr(estimator, "name", "none"),
-              "controller": getattr(controller, "name", "none")},
+        t=t,
+        x=S[:, :n],
+        xhat=S[:, n : n + n_e],
+        u=R[:, :m],
+        y=R[:, m : m + p],
+        mu=R[:, m + p : 2 * m + p],
+        muhat=R[:, 2 * m + p : 3 * m + p],
+        status="ok" if status == kernel.STATUS_OK else "diverged",
+        message=message,
+        diverged_at=diverged_at,
+        offending=offending,
+        dt=scenario.dt,
+        steps=scenario.n_steps,
+        method=scenario.method,
+        wall_time_s=wall,
+        extra_states=S[:, n + n_e :],
+        meta={
+            "scenario": scenario.name,
+            "estimator": getattr(estimator, "name", "none"),
+            "controller": getattr(controller, "name", "none"),
+            "region": plant.bounds,
+        },
     )
 
 
