@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import types
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -30,6 +30,7 @@ import sympy as sp
 from sympy.core.function import AppliedUndef
 
 from tsfault.errors import ExpressionError, InvalidValueError, ShapeError
+from tsfault.model.tape import Tape, compile_tape
 
 __all__ = ["NonlinearPlant"]
 
@@ -346,18 +347,26 @@ class NonlinearPlant:
         return self._cache["jacobian_exprs"]
 
     # numeric evaluation -------------------------------------------------------------------
-    def _lambdified(self, key: str) -> Callable[..., Any]:
+    def _tape(self, key: str) -> Tape:
         if key not in self._cache:
-            x, u = list(self.states), list(self.inputs)
+            xu = (*self.states, *self.inputs)
             if key == "rhs":
-                fn = sp.lambdify(x + u, list(self.f_numeric()), modules="math")
+                tape = compile_tape(self.f_numeric(), xu)
             elif key == "output":
-                fn = sp.lambdify(x, list(self.h_numeric()), modules="math")
-            else:  # "jacobians"
+                tape = compile_tape(self.h_numeric(), self.states)
+            else:  # "jacobians", row-major blocks df/dx, df/du, dh/dx
                 fx, fu, hx = self.jacobian_exprs()
-                fn = sp.lambdify(x + u, [list(fx), list(fu), list(hx)], modules="math")
-            self._cache[key] = fn
+                tape = compile_tape([*fx, *fu, *hx], xu)
+            self._cache[key] = tape
         return self._cache[key]
+
+    def f_tape(self) -> Tape:
+        """``f`` compiled over ``[x, v]`` with ``v = u + mu`` (2): what the simulator runs."""
+        return self._tape("rhs")
+
+    def h_tape(self) -> Tape:
+        """``h`` compiled over ``[x]``."""
+        return self._tape("output")
 
     def _vector(self, value: Any, size: int, what: str) -> np.ndarray:
         try:
@@ -381,14 +390,12 @@ class NonlinearPlant:
         v = self._vector(u, self.n_inputs, "u")
         if mu is not None:
             v = v + self._vector(mu, self.n_inputs, "mu")
-        out = self._lambdified("rhs")(*(float(a) for a in xv), *(float(a) for a in v))
-        return np.array(out, dtype=np.float64).reshape(self.n_states)
+        return self._tape("rhs")(np.concatenate([xv, v]))
 
     def output(self, x: Any) -> np.ndarray:
         """``h(x)``, paper (2); ``x`` shape (n,), result shape (p,)."""
         xv = self._vector(x, self.n_states, "x")
-        out = self._lambdified("output")(*(float(a) for a in xv))
-        return np.array(out, dtype=np.float64).reshape(self.n_outputs)
+        return self._tape("output")(xv)
 
     def jacobians(self, x0: Any, u0: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Numeric ``(df/dx (n, n), df/du (n, m), dh/dx (p, n))`` at ``(x0, u0)``.
@@ -398,11 +405,11 @@ class NonlinearPlant:
         xv = self._vector(x0, self.n_states, "x0")
         uv = self._vector(u0, self.n_inputs, "u0")
         n, m, p = self.n_states, self.n_inputs, self.n_outputs
-        fx, fu, hx = self._lambdified("jacobians")(*(float(a) for a in xv), *(float(a) for a in uv))
+        flat = self._tape("jacobians")(np.concatenate([xv, uv]))
         return (
-            np.array(fx, dtype=np.float64).reshape(n, n),
-            np.array(fu, dtype=np.float64).reshape(n, m),
-            np.array(hx, dtype=np.float64).reshape(p, n),
+            flat[: n * n].reshape(n, n),
+            flat[n * n : n * n + n * m].reshape(n, m),
+            flat[n * n + n * m :].reshape(p, n),
         )
 
     def in_bounds(self, x: Any) -> bool:

@@ -6,10 +6,7 @@ This is the only place that knows the kernel's tuple layouts (documented in
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import numpy as np
-import sympy as sp
 
 from tsfault.control.pdc import ExpressionController, PDCController
 from tsfault.errors import NotApplicableError, ShapeError
@@ -32,20 +29,9 @@ def _empty_tape(n_in: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return _I0, np.zeros(max(n_in, 1)), np.zeros(0, dtype=np.int64)
 
 
-@lru_cache(maxsize=64)
-def _plant_tapes(plant: NonlinearPlant) -> tuple[Tape, Tape]:
-    v = sp.symbols(f"_v0:{plant.n_inputs}")
-    f = [
-        e.subs(dict(zip(plant.inputs, v, strict=True)), simultaneous=True)
-        for e in plant.f_numeric()
-    ]
-    return compile_tape(f, (*plant.states, *v)), compile_tape(plant.h_numeric(), plant.states)
-
-
 def plant_tuple(plant: NonlinearPlant) -> tuple:
     """``(f_code, f_regs, f_out, h_code, h_regs, h_out)``: ``f`` over ``[x, u + μ]`` (2)."""
-    f, h = _plant_tapes(plant)
-    return (*tape_tuple(f), *tape_tuple(h))
+    return (*tape_tuple(plant.f_tape()), *tape_tuple(plant.h_tape()))
 
 
 def premise_tape(premise: Premise, plant: NonlinearPlant) -> Tape:
