@@ -20,7 +20,9 @@ def _cmd_cases(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_case(name: str, out: Path | None, *, dt, t_final, seed, method, quiet: bool) -> dict:
+def _run_case(
+    name: str, out: Path | None, *, dt, t_final, seed, method, quiet: bool, every: int = 1
+) -> dict:
     from tsfault.cases import build_case
     from tsfault.io import write_json, write_trajectory
     from tsfault.metrics import summarise
@@ -42,7 +44,7 @@ def _run_case(name: str, out: Path | None, *, dt, t_final, seed, method, quiet: 
     )
     if out is not None:
         write_json(metrics, out / "metrics.json")
-        write_trajectory(result, out / "trajectory.csv")
+        write_trajectory(result, out / "trajectory.csv", every=every)
     if not quiet:
         _print_metrics(metrics)
         if out is not None:
@@ -80,6 +82,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         seed=args.seed,
         method=args.method,
         quiet=False,
+        every=args.every,
     )
     return 0
 
@@ -96,7 +99,16 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         if hasattr(progress, "set_postfix_str"):
             progress.set_postfix_str(name)
         summary.append(
-            _run_case(name, out / name, dt=None, t_final=None, seed=None, method=None, quiet=True)
+            _run_case(
+                name,
+                out / name,
+                dt=None,
+                t_final=None,
+                seed=None,
+                method=None,
+                quiet=True,
+                every=args.every,
+            )
         )
     write_json(summary, out / "summary.json")
     for m in summary:
@@ -135,11 +147,20 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--t-final", type=_positive_float, help="horizon in seconds (default 10)")
     s.add_argument("--seed", type=int, help="seed of the noise generator")
     s.add_argument("--method", choices=("euler", "rk4"), help="integration method")
+    s.add_argument(
+        "--every", type=_positive_int, default=1, help="write every N-th sample to the CSV"
+    )
     s.set_defaults(fn=_cmd_simulate)
 
     r = sub.add_parser("reproduce", help="run the paper's cases and write the results")
     r.add_argument("--out", default="out/reproduce", help="output folder (default out/reproduce)")
     r.add_argument("--case", action="append", help="run only this case (repeatable)")
+    r.add_argument(
+        "--every",
+        type=_positive_int,
+        default=10,
+        help="write every N-th sample to each trajectory.csv (default 10: 1 ms at dt = 1e-4)",
+    )
     r.set_defaults(fn=_cmd_reproduce)
     return p
 
@@ -151,6 +172,16 @@ def _positive_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if not v > 0 or v == float("inf"):
         raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+    return v
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be an integer >= 1")
     return v
 
 

@@ -1,0 +1,81 @@
+"""The command line, run in-process on short horizons."""
+
+import json
+
+import numpy as np
+import pytest
+
+from tsfault.cli import main
+from tsfault.io import read_trajectory
+
+FIELDS = {
+    "case",
+    "estimator",
+    "dt",
+    "steps",
+    "t_final",
+    "eval_window",
+    "fault_rmse",
+    "fault_bias",
+    "fault_max_abs_error",
+    "state_rmse",
+    "diverged",
+    "wall_time_s",
+}
+
+
+def test_cases_lists_the_builtin_cases(capsys):
+    assert main(["cases"]) == 0
+    out = capsys.readouterr().out
+    assert "ex1-luenberger" in out and "ex2-luenberger" in out
+
+
+def test_simulate_writes_metrics_and_trajectory(tmp_path, capsys):
+    out = tmp_path / "ex2"
+    code = main(
+        ["simulate", "ex2-luenberger", "--out", str(out), "--t-final", "0.5", "--dt", "1e-3"]
+    )
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert FIELDS <= set(metrics)
+    assert metrics["case"] == "ex2-luenberger" and metrics["steps"] == 500
+    assert metrics["fault_rmse"] is None  # a Luenberger observer gives no fault estimate
+    traj = read_trajectory(out / "trajectory.csv")
+    cols = list(traj)
+    assert cols[:5] == ["t", "x1", "x2", "x3", "x4"]
+    assert {"xhat4", "u2", "y2", "mu2", "muhat2"} <= set(cols)
+    assert traj["t"].shape == (501,)
+    np.testing.assert_allclose(traj["y1"], traj["x1"], atol=1e-9)  # y = (q1, q2), no noise
+    assert "status      ok" in capsys.readouterr().out
+
+
+def test_unknown_case_is_a_clear_error(capsys):
+    assert main(["simulate", "no-such-case"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown case 'no-such-case'" in err and "ex1-luenberger" in err
+
+
+def test_bad_step_is_refused_by_the_parser(capsys):
+    with pytest.raises(SystemExit):
+        main(["simulate", "ex1-luenberger", "--dt", "0"])
+    assert "--dt" in capsys.readouterr().err
+
+
+def test_reproduce_selected_cases(tmp_path):
+    code = main(
+        [
+            "reproduce",
+            "--out",
+            str(tmp_path),
+            "--case",
+            "ex1-luenberger",
+            "--case",
+            "ex2-luenberger",
+        ]
+    )
+    assert code == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert [m["case"] for m in summary] == ["ex1-luenberger", "ex2-luenberger"]
+    for m in summary:
+        assert FIELDS <= set(m)
+        assert (tmp_path / m["case"] / "trajectory.csv").exists()
