@@ -1,0 +1,271 @@
+"""The inverse system of the T–S fuzzy form, paper (47)–(51), and the matrix ``Ā_i`` of (56).
+
+For one linear system ``x' = A x + B v``, ``y = C x`` (``v = u + mu``, the input the plant
+actually receives, (3)), the relative degree of output ``j`` is the smallest ``r_j`` with
+
+    C^j A^k B = 0  for k = 0 .. r_j - 2,    C^j A^(r_j - 1) B != 0        (47)-(48)
+
+(``C^j`` is row ``j`` of ``C``). Then ``y_j^(r_j) = C^j A^(r_j) x + C^j A^(r_j - 1) B v`` (49);
+stacking the rows gives ``y^(r) = Γ x + D v`` (50) with the decoupling matrix ``D`` (p, m) and
+``Γ`` (p, n), and if ``D`` is square and invertible
+
+    v = D^-1 (y^(r) - Γ x),     mu = D^-1 (y^(r) - Γ x) - u                (51)
+
+The paper writes ``D`` and ``Γ`` without a rule index (``C^j A^k B`` of the blended model).
+Here they are computed **per rule** from ``(A_i, B_i, C_i)`` and blended with the weights
+``h_i``: the rules must share one vector relative degree ``r`` (otherwise the stacked
+derivative orders differ between rules and (50) has no common left-hand side), and
+
+    Ā_i = A_i - B_i D_i^-1 Γ_i                                               (56)
+
+is the matrix that appears in the estimation error (56) when rule ``i`` of the observer (52)
+injects ``B_i mu_hat_i`` with its own estimate ``mu_hat_i = D_i^-1 (y_e^(r) - Γ_i x_hat) - u``
+(53) (with the corrected sign of the OCR typo in (53)); the fault estimate reported is the
+blend ``sum_i h_i mu_hat_i`` (:meth:`TSInverse.input_estimate`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tsfault.errors import InvalidValueError, NotApplicableError, ShapeError
+from tsfault.model.ts_model import TSModel
+
+__all__ = ["TSInverse", "decoupling", "relative_degree", "ts_inverse"]
+
+
+def _matrix(name: str, value) -> np.ndarray:
+    try:
+        m = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidValueError(f"{name} is not a numeric matrix: {value!r}") from None
+    if m.ndim != 2:
+        raise ShapeError(f"{name} has shape {m.shape}; expected a 2-D matrix")
+    if not np.all(np.isfinite(m)):
+        raise InvalidValueError(f"{name} has non-finite entries; expected finite numbers")
+    return m
+
+
+def _check_system(A, B, C) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    a, b, c = _matrix("A", A), _matrix("B", B), _matrix("C", C)
+    n = a.shape[0]
+    if a.shape != (n, n):
+        raise ShapeError(f"A has shape {a.shape}; expected a square matrix (n, n)")
+    if b.shape[0] != n:
+        raise ShapeError(f"B has shape {b.shape}; expected ({n}, m)")
+    if c.shape[1] != n:
+        raise ShapeError(f"C has shape {c.shape}; expected (p, {n})")
+    return a, b, c
+
+
+def _freeze(arr: np.ndarray) -> np.ndarray:
+    out = np.ascontiguousarray(arr, dtype=np.float64)
+    out.setflags(write=False)
+    return out
+
+
+def relative_degree(A, B, C, *, tol: float = 1e-9) -> tuple[int, ...]:
+    """Vector relative degree ``(r_1, ..., r_p)`` of ``x' = A x + B v``, ``y = C x``, (47)-(48).
+
+    ``A`` (n, n), ``B`` (n, m), ``C`` (p, n). ``r_j`` is the smallest ``r >= 1`` with
+    ``||C^j A^(r-1) B|| > tol * ||C^j|| ||A||^(r-1) ||B||`` (spectral norms, so the ratio is
+    at most 1 and ``tol`` is relative to the sizes of the matrices).
+
+    Raises
+    ------
+    NotApplicableError
+        Output ``j`` does not see the input within ``n`` steps (``C^j A^k B = 0`` for
+        ``k < n``, hence for every ``k`` by Cayley–Hamilton): infinite relative degree.
+    """
+    a, b, c = _check_system(A, B, C)
+    if not (np.isfinite(tol) and tol >= 0.0):
+        raise InvalidValueError(f"tol is {tol!r}; expected a finite number >= 0")
+    n = a.shape[0]
+    norm_a = float(np.linalg.norm(a, 2)) if a.size else 0.0
+    norm_b = float(np.linalg.norm(b, 2)) if b.size else 0.0
+    degrees = []
+    for j in range(c.shape[0]):
+        row = c[j]
+        norm_c = float(np.linalg.norm(row))
+        vec = row.copy()  # C^j A^k
+        found = None
+        for k in range(n):
+            val = float(np.linalg.norm(vec @ b))
+            scale = norm_c * norm_a**k * norm_b
+            if val > 0.0 and val > tol * scale:
+                found = k + 1
+                break
+            vec = vec @ a
+        if found is None:
+            raise NotApplicableError(
+                f"output {j + 1} (C row {c[j].tolist()}) never sees the input: "
+                f"C^{j + 1} A^k B = 0 (relative to tol={tol:g}) for k = 0..{n - 1}; "
+                "expected a finite relative degree <= n"
+            )
+        degrees.append(found)
+    return tuple(degrees)
+
+
+def decoupling(A, B, C, r) -> tuple[np.ndarray, np.ndarray]:
+    """``(D, Γ)`` of (50): ``D`` (p, m) rows ``C^j A^(r_j-1) B``, ``Γ`` (p, n) rows ``C^j A^r_j``.
+
+    ``r`` is the vector relative degree (length p, entries >= 1), so that
+    ``y^(r) = Γ x + D v`` (49)-(50) for ``x' = A x + B v``, ``y = C x``.
+    """
+    a, b, c = _check_system(A, B, C)
+    p, n = c.shape
+    try:
+        rr = tuple(int(k) for k in r)
+    except (TypeError, ValueError):
+        raise InvalidValueError(f"r is {r!r}; expected a sequence of {p} integers") from None
+    if len(rr) != p:
+        raise ShapeError(f"r has length {len(rr)}; expected {p} (one per output)")
+    if any(k < 1 for k in rr):
+        raise InvalidValueError(f"r is {rr}; expected every relative degree >= 1")
+    d = np.zeros((p, b.shape[1]))
+    gam = np.zeros((p, n))
+    for j, k in enumerate(rr):
+        vec = c[j] @ np.linalg.matrix_power(a, k - 1)
+        d[j] = vec @ b
+        gam[j] = vec @ a
+    return d, gam
+
+
+@dataclass(frozen=True, eq=False)
+class TSInverse:
+    """T–S inverse system (50)-(51) with the per-rule matrices of (56).
+
+    Attributes
+    ----------
+    r : tuple of int, length p
+        Common vector relative degree of every rule.
+    D : array (L, p, m)
+        Decoupling matrices ``D_i`` (rows ``C_i^j A_i^(r_j-1) B_i``), (50).
+    Gamma : array (L, p, n)
+        ``Γ_i`` (rows ``C_i^j A_i^r_j``), (50).
+    Dinv : array (L, m, p)
+        ``D_i^-1`` (p = m).
+    A_bar : array (L, n, n)
+        ``Ā_i = A_i - B_i D_i^-1 Γ_i``, (56).
+    C : array (L, p, n)
+        The model's ``C_i`` (needed with ``A_bar`` for the gain design of (56)).
+    cond : array (L,)
+        Condition numbers of the ``D_i``.
+    model_name : str
+        Name of the model it was built from.
+    """
+
+    r: tuple[int, ...]
+    D: np.ndarray
+    Gamma: np.ndarray
+    Dinv: np.ndarray
+    A_bar: np.ndarray
+    C: np.ndarray
+    cond: np.ndarray
+    model_name: str = ""
+
+    @property
+    def order(self) -> int:
+        """Highest derivative order ``a = max r_j`` the filter (45) must provide."""
+        return max(self.r)
+
+    @property
+    def n_rules(self) -> int:
+        return int(self.D.shape[0])
+
+    def local_inputs(self, x, y_r) -> np.ndarray:
+        """Per-rule inverse ``v_i = D_i^-1 (y^(r) - Γ_i x)``, (51); shape (L, m).
+
+        ``x`` (n,), ``y_r`` (p,): entry ``j`` is ``y_j^(r_j)``.
+        """
+        xv = np.asarray(x, dtype=np.float64)
+        yv = np.asarray(y_r, dtype=np.float64)
+        n, p = self.Gamma.shape[2], self.Gamma.shape[1]
+        if xv.shape != (n,):
+            raise ShapeError(f"x has shape {xv.shape}; expected ({n},)")
+        if yv.shape != (p,):
+            raise ShapeError(f"y_r has shape {yv.shape}; expected ({p},)")
+        resid = yv[None, :] - self.Gamma @ xv  # (L, p)
+        return np.einsum("imp,ip->im", self.Dinv, resid)
+
+    def input_estimate(self, h, x, y_r) -> np.ndarray:
+        """Blended inverse ``sum_i h_i D_i^-1 (y^(r) - Γ_i x)``; subtract ``u`` for ``mu``, (53).
+
+        ``h`` (L,), ``x`` (n,), ``y_r`` (p,); returns (m,).
+        """
+        hv = np.asarray(h, dtype=np.float64)
+        if hv.shape != (self.n_rules,):
+            raise ShapeError(f"h has shape {hv.shape}; expected ({self.n_rules},)")
+        return hv @ self.local_inputs(x, y_r)
+
+
+def ts_inverse(model: TSModel, *, cond_max: float = 1e8, tol: float = 1e-9) -> TSInverse:
+    """Build the :class:`TSInverse` of ``model``, (47)-(51) and ``Ā_i`` of (56).
+
+    Raises
+    ------
+    NotApplicableError
+        ``p != m`` (``D_i`` must be square and invertible for (51)); a rule's output never sees
+        the input; the rules have different vector relative degrees (the rules and their
+        degrees are named); some ``D_i`` is singular or has condition number above
+        ``cond_max`` (the rule, 1-based, and its smallest singular value are named).
+    """
+    if not isinstance(model, TSModel):
+        raise InvalidValueError(f"model is {type(model).__name__}; expected a TSModel")
+    if not (np.isfinite(cond_max) and cond_max > 1.0):
+        raise InvalidValueError(f"cond_max is {cond_max!r}; expected a finite number > 1")
+    name = model.name or "T–S model"
+    p, m = model.n_outputs, model.n_inputs
+    if p != m:
+        raise NotApplicableError(
+            f"{name}: the inverse (51) needs the decoupling matrix D (p x m) square and "
+            f"invertible; found p = {p} outputs and m = {m} inputs"
+        )
+    degrees = []
+    for i in range(model.n_rules):
+        try:
+            degrees.append(relative_degree(model.A[i], model.B[i], model.C[i], tol=tol))
+        except NotApplicableError as exc:
+            raise NotApplicableError(f"{name}, rule {i + 1}: {exc}") from None
+    groups: dict[tuple[int, ...], list[int]] = {}
+    for i, rr in enumerate(degrees):
+        groups.setdefault(rr, []).append(i + 1)
+    if len(groups) > 1:
+        parts = "; ".join(f"rules {rules}: r = {rr}" for rr, rules in groups.items())
+        raise NotApplicableError(
+            f"{name}: the rules have different vector relative degrees ({parts}); expected one "
+            "common relative degree so that (50) stacks the same derivatives in every rule"
+        )
+    r = degrees[0]
+    L, n = model.n_rules, model.n_states
+    d = np.zeros((L, p, m))
+    gam = np.zeros((L, p, n))
+    dinv = np.zeros((L, m, p))
+    abar = np.zeros((L, n, n))
+    cond = np.zeros(L)
+    for i in range(L):
+        d[i], gam[i] = decoupling(model.A[i], model.B[i], model.C[i], r)
+        sv = np.linalg.svd(d[i], compute_uv=False)
+        smin, smax = float(sv[-1]), float(sv[0])
+        if smin == 0.0 or smax / smin > cond_max:
+            cnd = np.inf if smin == 0.0 else smax / smin
+            raise NotApplicableError(
+                f"{name}, rule {i + 1}: the decoupling matrix D_{i + 1} = {d[i].tolist()} is "
+                f"singular or ill-conditioned (smallest singular value {smin:.3e}, condition "
+                f"number {cnd:.3e}); expected condition number <= cond_max = {cond_max:g}"
+            )
+        cond[i] = smax / smin
+        dinv[i] = np.linalg.inv(d[i])
+        abar[i] = model.A[i] - model.B[i] @ dinv[i] @ gam[i]
+    return TSInverse(
+        r=r,
+        D=_freeze(d),
+        Gamma=_freeze(gam),
+        Dinv=_freeze(dinv),
+        A_bar=_freeze(abar),
+        C=_freeze(np.array(model.C)),
+        cond=_freeze(cond),
+        model_name=name,
+    )
