@@ -10,6 +10,7 @@ import numpy as np
 
 from tsfault.control.pdc import ExpressionController, PDCController
 from tsfault.errors import NotApplicableError, ShapeError
+from tsfault.estimators.inverse_observer import NonlinearInverseObserver, TSInverseObserver
 from tsfault.estimators.luenberger import TSLuenbergerObserver
 from tsfault.model.expressions import parse_expression
 from tsfault.model.membership import Premise
@@ -122,4 +123,26 @@ def estimator_tuples(estimator, plant: NonlinearPlant) -> tuple[tuple, tuple, tu
     if isinstance(estimator, TSLuenbergerObserver):
         check_model_matches_plant(estimator.model, plant)
         return ((1, _w(estimator.gains), False, n), filt_none, recon_none, n)
+    filt = (float(estimator.tau), int(estimator.order))
+    if isinstance(estimator, TSInverseObserver):
+        check_model_matches_plant(estimator.model, plant)
+        inv = estimator.inverse
+        recon = (1, _w(inv.Dinv), _w(inv.Gamma), *_empty_tape(n), _w(inv.r, np.int64))
+        return (1, _w(estimator.gains), True, n), filt, recon, n
+    if isinstance(estimator, NonlinearInverseObserver):
+        check_model_matches_plant(estimator.model, plant)
+        if estimator.plant is not plant and estimator.plant != plant:
+            raise NotApplicableError(
+                f"the nonlinear observer was built for plant {estimator.plant.name!r}, "
+                f"not for {plant.name!r}"
+            )
+        inv = estimator.inverse
+        recon = (
+            2,
+            np.zeros((1, m, p)),
+            np.zeros((1, p, n)),
+            *tape_tuple(inv.tape()),
+            _w(inv.relative_degree, np.int64),
+        )
+        return (2, _w(estimator.gains), True, n), filt, recon, n
     raise TypeError(f"unsupported estimator {type(estimator).__name__}")

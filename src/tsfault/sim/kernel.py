@@ -26,7 +26,9 @@ The component groups are tuples (numba heterogeneous tuples), unpacked once per 
 ``fault = (kinds, chans, par)``: see :meth:`tsfault.sim.signals.FaultProfile.arrays`.
 ``noise = (W, V, dt_w, dt_v)``: held process noise (n_w, n_x) and measurement noise (n_v, p).
 ``est = (kind, Kobs, use_muhat, n_e)``: kind 0: none; 1: T–S Luenberger observer
-    ``x̂' = Σ h_i [A_i x̂ + B_i u − K_i (ŷ − y) (+ B_i μ̂)]``, ``ŷ = Σ h_i C_i x̂``.
+    ``x̂' = Σ h_i [A_i x̂ + B_i u − K_i (ŷ − y) (+ B_i μ̂)]``, ``ŷ = Σ h_i C_i x̂`` ((52) with
+    ``use_muhat``); 2: the nonlinear form of Remark 4,
+    ``x̂' = f(x̂, u (+ μ̂)) − Σ h_i K_i (ŷ − y)``, ``ŷ = h(x̂)``.
 ``filt = (tau, order)``: the derivative filter (45), a cascade of ``order`` first-order
     stages per output; ``order = 0`` disables it.
 ``recon = (kind, Dinv, Gam, r_code, r_regs, r_out, rel_deg)``: the fault reconstruction;
@@ -197,6 +199,23 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
                     for jj in range(p):
                         ai -= Kobs[i, r, jj] * yhat[jj]
                     acc += h[i] * ai
+            ds[n + r] = acc
+    elif e_kind == 2:
+        # Remark 4: x_hat' = f(x_hat, u + mu_hat) - sum_i h_i K_i (y_hat - y), y_hat = h(x_hat)
+        h_regs[:n] = xh
+        tape_run(h_code, h_regs, h_out, yhat)
+        for jj in range(p):
+            yhat[jj] -= y[jj]
+        f_regs[:n] = xh
+        for a in range(m):
+            f_regs[n + a] = u[a] + (muhat[a] if use_muhat else 0.0)
+        tape_run(f_code, f_regs, f_out, fx)
+        for r in range(n):
+            acc = fx[r]
+            for i in range(L):
+                if h[i] > 0.0:
+                    for jj in range(p):
+                        acc -= h[i] * Kobs[i, r, jj] * yhat[jj]
             ds[n + r] = acc
 
     # plant (2): x' = f(x, u + mu) + w(t)
