@@ -2,28 +2,54 @@
 
 A case is a name, a one-line description and a builder that returns everything
 :func:`tsfault.sim.simulate.simulate` needs. The examples' numbers live in
-:mod:`tsfault.examples`; this module only assembles them.
+:mod:`tsfault.examples`; this module only assembles them. Names:
+
+``ex1-<fault>-<estimator>`` / ``ex2-<estimator>``, with ``-noise`` for the paper's
+band-limited white noise. Estimators: ``luenberger`` (no fault estimate, a baseline), ``s2``
+(strategy 2 as the paper runs it: the nonlinear form of Remark 4, which "replaces" (52)–(53)),
+``s2-ts`` (strategy 2 in the T–S form (52)–(53) of Theorem 4). ``-paper-gains`` uses the
+published observer gains; otherwise gains are designed for (56) (docs/paper-notes.md).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from typing import Any
 
+import numpy as np
+
 from tsfault.control.pdc import ExpressionController, PDCController
+from tsfault.design.observer_gains import DesignResult, check_gains, design_observer_gains
 from tsfault.errors import UnknownCaseError
+from tsfault.estimators.inverse_observer import NonlinearInverseObserver, TSInverseObserver
 from tsfault.estimators.luenberger import TSLuenbergerObserver
+from tsfault.inverse.linear import ts_inverse
 from tsfault.metrics import DEFAULT_WINDOW
 from tsfault.sim.signals import NoiseSpec
 from tsfault.sim.simulate import Scenario
 
 DEFAULT_DT = 1e-4
 
+#: Default noise of the ``-noise`` variants: the paper's "band-limited white noise with power
+#: 0.001" on every state equation (Example 1: ω1, ω2; Example 2: ω(t) added to ẋ). The sample
+#: time is not given in the paper; 1 ms is our choice (docs/paper-notes.md).
+NOISE_SAMPLE_TIME = 1e-3
+
+#: Decay rates α of the designed strategy-2 gains (docs/paper-notes.md): Example 1 has a plant
+#: zero at −1.89 that no gain moves, so α = 1 < 1.89; Example 2 α = 5 (ten times the
+#: reference frequency 0.5 rad/s).
+DESIGN_ALPHA = {1: 1.0, 2: 5.0}
+
+#: Filter time constant τ of (45). Example 1 gives τ = 0.005; Example 2 gives none, we use the
+#: same value.
+TAU = {1: 0.005, 2: 0.005}
+
 
 @dataclass(frozen=True)
 class CaseSetup:
-    """Everything one run needs."""
+    """Everything one run needs; ``design`` returns the gain report of ``tsfault design``."""
 
     plant: Any
     scenario: Scenario
@@ -31,6 +57,7 @@ class CaseSetup:
     controller: Any = None
     xhat0: Any = None
     eval_window: tuple[float, float] = DEFAULT_WINDOW
+    design: Callable[[], str] | None = field(default=None, compare=False, repr=False)
     notes: dict[str, Any] = field(default_factory=dict)
 
 
@@ -45,14 +72,10 @@ class Case:
 _REGISTRY: dict[str, Case] = {}
 
 
-def register(name: str, description: str, *, example: int):
-    def deco(fn: Callable[[], CaseSetup]) -> Callable[[], CaseSetup]:
-        if name in _REGISTRY:
-            raise ValueError(f"case {name!r} registered twice")
-        _REGISTRY[name] = Case(name, description, fn, example)
-        return fn
-
-    return deco
+def register(name: str, description: str, build: Callable[[], CaseSetup], *, example: int):
+    if name in _REGISTRY:
+        raise ValueError(f"case {name!r} registered twice")
+    _REGISTRY[name] = Case(name, description, build, example)
 
 
 def all_cases() -> list[Case]:
@@ -77,115 +100,236 @@ def build_case(
     t_final: float | None = None,
     seed: int | None = None,
     method: str | None = None,
+    noise_power: float | None = None,
+    tau: float | None = None,
 ) -> CaseSetup:
-    """Build case ``name``, optionally overriding the step, horizon, seed and method."""
+    """Build case ``name``, optionally overriding step, horizon, seed, method, noise and τ."""
     setup = get_case(name).build()
     changes: dict[str, Any] = {}
-    if dt is not None:
-        changes["dt"] = dt
-    if t_final is not None:
-        changes["t_final"] = t_final
-    if seed is not None:
-        changes["seed"] = seed
-    if method is not None:
-        changes["method"] = method
+    for key, value in (("dt", dt), ("t_final", t_final), ("seed", seed), ("method", method)):
+        if value is not None:
+            changes[key] = value
+    if noise_power is not None:
+        n = setup.plant.n_states
+        changes["process_noise"] = NoiseSpec(noise_power, NOISE_SAMPLE_TIME, tuple(range(n)))
     if changes:
         setup = replace(setup, scenario=replace(setup.scenario, **changes))
+    if tau is not None:
+        if not hasattr(setup.estimator, "tau"):
+            raise UnknownCaseError(f"case {name!r} has no derivative filter; --tau does not apply")
+        setup = replace(setup, estimator=replace(setup.estimator, tau=tau))
     return setup
-
-
-def _load() -> None:
-    """Register the built-in cases (on first use, so importing tsfault stays cheap)."""
-    if _REGISTRY:
-        return
-    _register_example1()
-    _register_example2()
-
-
-#: Default noise of the ``-noise`` variants: the paper's "band-limited white noise with power
-#: 0.001" on every state equation (Example 1: ω1, ω2; Example 2: ω(t) added to ẋ). The sample
-#: time is not given in the paper; 1 ms is our choice (docs/paper-notes.md).
-NOISE_SAMPLE_TIME = 1e-3
 
 
 def _noise(power: float, n_states: int) -> NoiseSpec:
     return NoiseSpec(power=power, sample_time=NOISE_SAMPLE_TIME, channels=tuple(range(n_states)))
 
 
-def _register_example1() -> None:
-    from tsfault.examples import paper_example1 as ex
+# ------------------------------------------------------------------------------------------
+# gains and their reports
+# ------------------------------------------------------------------------------------------
 
-    def setup(fault: str, noise: bool) -> CaseSetup:
-        plant = ex.plant()
-        model = ex.ts_model_published()
-        scenario = Scenario(
-            x0=tuple(ex.X0),
-            t_final=ex.T_FINAL,
-            dt=DEFAULT_DT,
-            method="rk4",
-            fault=ex.fault_profile(fault),
-            process_noise=_noise(ex.NOISE_POWER, plant.n_states) if noise else None,
-            name=f"example 1, {fault} fault",
+
+@lru_cache(maxsize=8)
+def designed_s2_gains(example: int) -> DesignResult:
+    """Gains for (56) designed on the published T–S model of ``example`` (cached)."""
+    model = _example(example).ts_model_published()
+    inv = ts_inverse(model)
+    return design_observer_gains(
+        inv.A_bar, model.C, alpha=DESIGN_ALPHA[example], name=f"example {example} (56)"
+    )
+
+
+def format_design(result: DesignResult) -> str:
+    gains = "\n".join(
+        f"  K_{i + 1} = {np.array2string(k, precision=4, suppress_small=True)}".replace(
+            "\n", "\n        "
         )
-        return CaseSetup(
-            plant=plant,
-            scenario=scenario,
-            estimator=TSLuenbergerObserver(model, ex.OBSERVER_GAINS, premise_source="state"),
-            controller=PDCController(ex.PDC_GAINS, feedback="estimate"),
-            xhat0=tuple(ex.XHAT0),
+        for i, k in enumerate(result.gains)
+    )
+    return "\n".join(
+        [
+            f"designed gains for (56), status {result.status} (solver {result.solver}: "
+            f"{result.solver_status})",
+            gains,
+            f"  decay rate alpha = {result.alpha:g} (the P found certifies "
+            f"{result.decay_of_P:.4g}); cond P = {result.P_cond:.4g}",
+            f"  max ||K_i|| = {float(np.max(result.gain_norms)):.4g}; largest re-checked block "
+            f"eigenvalue {float(np.max(result.block_max_eig)):.3g} (< 0 required)",
+            f"  max Re eig(Ā_i - K_i C_j) over all i, j = {result.max_real_part:.4g}",
+            f"  {result.message}",
+        ]
+    )
+
+
+def _s2_report(model, gains, designed: DesignResult | None) -> Callable[[], str]:
+    def report() -> str:
+        inv = ts_inverse(model)
+        head = (
+            f"T–S inverse (47)-(51) of {model.name or 'the model'}: vector relative degree "
+            f"r = {inv.r}; cond D_i = {', '.join(f'{c:.3g}' for c in inv.cond)}"
+        )
+        if designed is not None:
+            return head + "\n" + format_design(designed)
+        return head + "\ngiven gains:\n" + check_gains(inv.A_bar, model.C, gains).summary()
+
+    return report
+
+
+def _luenberger_report(model, gains) -> Callable[[], str]:
+    def report() -> str:
+        return (
+            "Luenberger observer: check of A_i - K_i C_j (the matrices of (22) with nu = 0)\n"
+            + check_gains(model.A, model.C, gains).summary()
         )
 
+    return report
+
+
+def _example(k: int):
+    from tsfault.examples import paper_example1, paper_example2
+
+    return {1: paper_example1, 2: paper_example2}[k]
+
+
+def _estimator(kind: str, example: int, plant, model, gains):
+    tau = TAU[example]
+    if kind == "luenberger":
+        return TSLuenbergerObserver(model, gains, premise_source="state")
+    if kind == "s2":
+        return NonlinearInverseObserver(plant, model, gains, tau=tau, premise_source="state")
+    if kind == "s2-ts":
+        return TSInverseObserver(model, gains, tau=tau, premise_source="state")
+    raise ValueError(kind)  # pragma: no cover - internal
+
+
+# ------------------------------------------------------------------------------------------
+# the cases
+# ------------------------------------------------------------------------------------------
+
+_KIND_TEXT = {
+    "luenberger": "T–S Luenberger observer (no fault estimate)",
+    "s2": "strategy 2, nonlinear form (Remark 4)",
+    "s2-ts": "strategy 2, T–S form (52)-(53)",
+}
+
+
+def _ex1_setup(fault: str, kind: str, noise: bool) -> CaseSetup:
+    ex = _example(1)
+    plant = ex.plant()
+    model = ex.ts_model_published()
+    designed = None
+    if kind == "luenberger":
+        gains = ex.OBSERVER_GAINS
+        report = _luenberger_report(model, gains)
+    else:
+        designed = designed_s2_gains(1)
+        gains = designed.gains
+        report = _s2_report(model, gains, designed)
+    scenario = Scenario(
+        x0=tuple(ex.X0),
+        t_final=ex.T_FINAL,
+        dt=DEFAULT_DT,
+        method="rk4",
+        fault=ex.fault_profile(fault),
+        process_noise=_noise(ex.NOISE_POWER, plant.n_states) if noise else None,
+        name=f"example 1, {fault} fault",
+    )
+    return CaseSetup(
+        plant=plant,
+        scenario=scenario,
+        estimator=_estimator(kind, 1, plant, model, gains),
+        controller=PDCController(ex.PDC_GAINS, feedback="estimate"),
+        xhat0=tuple(ex.XHAT0),
+        design=report,
+        notes={"gains": "paper" if designed is None else f"designed, alpha = {designed.alpha:g}"},
+    )
+
+
+def _ex2_setup(kind: str, paper_gains: bool, noise: bool, feedback: str) -> CaseSetup:
+    ex = _example(2)
+    plant = ex.plant()
+    model = ex.ts_model_published()
+    designed = None
+    if paper_gains:
+        gains = ex.PAPER_OBSERVER_GAINS
+    else:
+        designed = designed_s2_gains(2)
+        gains = designed.gains
+    if kind == "luenberger":
+        report = _luenberger_report(model, gains)
+    else:
+        report = _s2_report(model, gains, designed)
+    scenario = Scenario(
+        x0=tuple(ex.X0),
+        t_final=ex.T_FINAL,
+        dt=DEFAULT_DT,
+        method="rk4",
+        fault=ex.fault_profile("paper"),
+        process_noise=_noise(ex.NOISE_POWER, plant.n_states) if noise else None,
+        name="example 2, paper faults",
+    )
+    controller = ExpressionController(
+        ex.backstepping_controller(),
+        plant.states,
+        ex.T,
+        feedback=feedback,
+        name="backstepping on " + ("x̂" if feedback == "estimate" else "x"),
+    )
+    return CaseSetup(
+        plant=plant,
+        scenario=scenario,
+        estimator=_estimator(kind, 2, plant, model, gains),
+        controller=controller,
+        xhat0=tuple(ex.XHAT0),
+        design=report,
+        notes={"gains": "paper" if designed is None else f"designed, alpha = {designed.alpha:g}"},
+    )
+
+
+def _load() -> None:
+    """Register the built-in cases (on first use, so importing tsfault stays cheap)."""
+    if _REGISTRY:
+        return
     for noise in (False, True):
-        suffix = "-noise" if noise else ""
+        sfx, ntext = ("-noise", ", noise") if noise else ("", "")
         register(
-            f"ex1-luenberger{suffix}",
-            "Example 1, constant fault, T–S Luenberger observer with the paper's K_i, "
-            f"PDC on x̂{', noise' if noise else ''} (no fault estimate)",
+            f"ex1-luenberger{sfx}",
+            f"Example 1, constant fault, {_KIND_TEXT['luenberger']}, paper K_i, PDC on x̂{ntext}",
+            lambda noise=noise: _ex1_setup("constant", "luenberger", noise),
             example=1,
-        )(lambda noise=noise: setup("constant", noise))
-
-
-def _register_example2() -> None:
-    from tsfault.examples import paper_example2 as ex
-
-    def setup(noise: bool, feedback: str) -> CaseSetup:
-        plant = ex.plant()
-        model = ex.ts_model_published()
-        scenario = Scenario(
-            x0=tuple(ex.X0),
-            t_final=ex.T_FINAL,
-            dt=DEFAULT_DT,
-            method="rk4",
-            fault=ex.fault_profile("paper"),
-            process_noise=_noise(ex.NOISE_POWER, plant.n_states) if noise else None,
-            name="example 2, paper faults",
         )
-        tau = ex.backstepping_controller()
-        controller = ExpressionController(
-            tau,
-            plant.states,
-            ex.T,
-            feedback=feedback,
-            name="backstepping on " + ("x̂" if feedback == "estimate" else "x"),
-        )
-        return CaseSetup(
-            plant=plant,
-            scenario=scenario,
-            estimator=TSLuenbergerObserver(model, ex.PAPER_OBSERVER_GAINS, premise_source="state"),
-            controller=controller,
-            xhat0=tuple(ex.XHAT0),
-        )
-
+        for fault, tag in (("constant", "constant"), ("time-varying", "timevarying")):
+            for kind in ("s2", "s2-ts"):
+                register(
+                    f"ex1-{tag}-{kind}{sfx}",
+                    f"Example 1, {fault} fault, {_KIND_TEXT[kind]}, designed gains{ntext}",
+                    lambda f=fault, k=kind, noise=noise: _ex1_setup(f, k, noise),
+                    example=1,
+                )
     for noise in (False, True):
-        suffix = "-noise" if noise else ""
+        sfx, ntext = ("-noise", ", noise") if noise else ("", "")
         register(
-            f"ex2-luenberger{suffix}",
-            "Example 2, robot, T–S Luenberger observer with the paper's L_i, backstepping "
-            f"on the measured x{', noise' if noise else ''} (no fault estimate)",
+            f"ex2-luenberger{sfx}",
+            f"Example 2, robot, {_KIND_TEXT['luenberger']}, paper L_i, backstepping on the "
+            f"measured x{ntext}",
+            lambda noise=noise: _ex2_setup("luenberger", True, noise, "state"),
             example=2,
-        )(lambda noise=noise: setup(noise, "state"))
+        )
+        for kind in ("s2", "s2-ts"):
+            for paper in (False, True):
+                gtext = "paper L_i" if paper else "designed gains"
+                register(
+                    f"ex2-{kind}{'-paper-gains' if paper else ''}{sfx}",
+                    f"Example 2, robot, {_KIND_TEXT[kind]}, {gtext}, backstepping on x̂{ntext}",
+                    lambda k=kind, paper=paper, noise=noise: _ex2_setup(
+                        k, paper, noise, "estimate"
+                    ),
+                    example=2,
+                )
     register(
         "ex2-luenberger-xhat",
         "Example 2 as ex2-luenberger but backstepping on x̂, which the unestimated fault biases",
+        lambda: _ex2_setup("luenberger", True, False, "estimate"),
         example=2,
-    )(lambda: setup(False, "estimate"))
+    )

@@ -21,14 +21,26 @@ def _cmd_cases(args: argparse.Namespace) -> int:
 
 
 def _run_case(
-    name: str, out: Path | None, *, dt, t_final, seed, method, quiet: bool, every: int = 1
+    name: str,
+    out: Path | None,
+    *,
+    dt=None,
+    t_final=None,
+    seed=None,
+    method=None,
+    quiet: bool,
+    every: int = 1,
+    noise_power=None,
+    tau=None,
 ) -> dict:
     from tsfault.cases import build_case
     from tsfault.io import write_json, write_trajectory
     from tsfault.metrics import summarise
     from tsfault.sim.simulate import simulate
 
-    setup = build_case(name, dt=dt, t_final=t_final, seed=seed, method=method)
+    setup = build_case(
+        name, dt=dt, t_final=t_final, seed=seed, method=method, noise_power=noise_power, tau=tau
+    )
     result = simulate(
         setup.plant,
         setup.scenario,
@@ -40,7 +52,12 @@ def _run_case(
         result,
         case=name,
         window=setup.eval_window,
-        extra={"seed": setup.scenario.seed, **setup.notes},
+        extra={
+            "seed": setup.scenario.seed,
+            "noise_power": getattr(setup.scenario.process_noise, "power", 0.0),
+            "tau": getattr(setup.estimator, "tau", None),
+            **setup.notes,
+        },
     )
     if out is not None:
         write_json(metrics, out / "metrics.json")
@@ -83,7 +100,21 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         method=args.method,
         quiet=False,
         every=args.every,
+        noise_power=args.noise_power,
+        tau=args.tau,
     )
+    return 0
+
+
+def _cmd_design(args: argparse.Namespace) -> int:
+    from tsfault.cases import build_case
+
+    setup = build_case(args.case)
+    print(f"case {args.case}: estimator {getattr(setup.estimator, 'name', 'none')}")
+    if setup.design is None:
+        print("  this case has no observer gains to design or check")
+        return 0
+    print(setup.design())
     return 0
 
 
@@ -98,18 +129,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     for name in progress:
         if hasattr(progress, "set_postfix_str"):
             progress.set_postfix_str(name)
-        summary.append(
-            _run_case(
-                name,
-                out / name,
-                dt=None,
-                t_final=None,
-                seed=None,
-                method=None,
-                quiet=True,
-                every=args.every,
-            )
-        )
+        summary.append(_run_case(name, out / name, quiet=True, every=args.every))
     write_json(summary, out / "summary.json")
     for m in summary:
         status = m["status"] if not m["diverged"] else f"diverged at {m['diverged_at']:.4g} s"
@@ -150,7 +170,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--every", type=_positive_int, default=1, help="write every N-th sample to the CSV"
     )
+    s.add_argument(
+        "--noise-power",
+        type=_nonnegative_float,
+        help="band-limited white noise power on every state (replaces the case's noise)",
+    )
+    s.add_argument("--tau", type=_positive_float, help="derivative-filter time constant (45)")
     s.set_defaults(fn=_cmd_simulate)
+
+    d = sub.add_parser("design", help="print a case's observer gains and their certificate")
+    d.add_argument("case", help="case name (see `tsfault cases`)")
+    d.set_defaults(fn=_cmd_design)
 
     r = sub.add_parser("reproduce", help="run the paper's cases and write the results")
     r.add_argument("--out", default="out/reproduce", help="output folder (default out/reproduce)")
@@ -172,6 +202,16 @@ def _positive_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if not v > 0 or v == float("inf"):
         raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+    return v
+
+
+def _nonnegative_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not v >= 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
     return v
 
 
