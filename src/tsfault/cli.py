@@ -141,6 +141,31 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from tsfault.io import write_json
+    from tsfault.studies import grid_table, noise_tau_grid
+
+    rows = noise_tau_grid(
+        args.case, noise_powers=args.noise_power, taus=args.tau, seeds=range(args.seeds)
+    )
+    print(f"case {args.case}: fault RMSE on [4, 10] s (mean over {args.seeds} seed(s))")
+    print(grid_table(rows))
+    if args.out:
+        path = write_json(rows, Path(args.out) / "sweep.json")
+        print(f"wrote {path}")
+    return 0
+
+
+def _float_list(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of numbers")
+    if not values or any(not (v >= 0) or v == float("inf") for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected finite numbers >= 0")
+    return values
+
+
 def _progress(items):
     if not sys.stderr.isatty():
         return items
@@ -177,6 +202,24 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--tau", type=_positive_float, help="derivative-filter time constant (45)")
     s.set_defaults(fn=_cmd_simulate)
+
+    w = sub.add_parser("sweep", help="fault RMSE over a grid of noise power and filter tau")
+    w.add_argument("case", help="case name (see `tsfault cases`)")
+    w.add_argument(
+        "--noise-power",
+        type=_float_list,
+        default=[0.0, 1e-5, 1e-3],
+        help="comma-separated noise powers (default 0,1e-5,1e-3)",
+    )
+    w.add_argument(
+        "--tau",
+        type=_float_list,
+        default=[0.001, 0.005, 0.02],
+        help="comma-separated filter time constants (default 0.001,0.005,0.02)",
+    )
+    w.add_argument("--seeds", type=_positive_int, default=1, help="seeds per point (default 1)")
+    w.add_argument("--out", help="folder for sweep.json")
+    w.set_defaults(fn=_cmd_sweep)
 
     d = sub.add_parser("design", help="print a case's observer gains and their certificate")
     d.add_argument("case", help="case name (see `tsfault cases`)")
