@@ -137,7 +137,7 @@ def test_bad_shapes_are_named():
 def test_nan_is_reported_as_diverged():
     sq = NonlinearPlant("sqrt", (x1,), (u,), (-sp.sqrt(x1),), (x1,))
     r = simulate(sq, Scenario(x0=(0.5,), t_final=3.0, dt=1e-2))  # x1 = (sqrt(.5) - t/2)^2 hits 0
-    assert r.diverged and "non-finite" in r.message
+    assert r.diverged and "non-finite values in state x1" in r.message
 
 
 def test_leaving_the_declared_region_is_measured_not_fatal():

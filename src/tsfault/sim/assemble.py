@@ -12,6 +12,7 @@ from tsfault.control.pdc import ExpressionController, PDCController
 from tsfault.errors import NotApplicableError, ShapeError
 from tsfault.estimators.inverse_observer import NonlinearInverseObserver, TSInverseObserver
 from tsfault.estimators.luenberger import TSLuenbergerObserver
+from tsfault.estimators.rsmo import SlidingModeObserver
 from tsfault.model.expressions import parse_expression
 from tsfault.model.membership import Premise
 from tsfault.model.plant import NonlinearPlant
@@ -107,6 +108,30 @@ def controller_tuple(controller, plant: NonlinearPlant, model: TSModel | None) -
     raise TypeError(f"unsupported controller {type(controller).__name__}")
 
 
+def initial_estimate(estimator, plant: NonlinearPlant, x0, xhat0, n_e: int) -> np.ndarray:
+    """The estimator's initial state: ``x̂(0)`` (n,), or for the sliding-mode observer the
+    local states ``x̂_i(0) = h_i(z(0)) x̂(0)`` (12), weights from the premise source."""
+    n = plant.n_states
+    xhat0 = np.zeros(min(n_e, n)) if xhat0 is None else np.asarray(xhat0, float).reshape(-1)
+    if isinstance(estimator, SlidingModeObserver) and estimator.local:
+        if xhat0.shape != (n,):
+            raise ShapeError(f"xhat0 has shape {xhat0.shape}; expected ({n},)")
+        src = np.asarray(x0, float) if estimator.premise_source == "state" else xhat0
+        z = premise_tape(estimator.model.premise, plant)(src)
+        h = estimator.model.premise.weights(z)
+        return (h[:, None] * xhat0[None, :]).reshape(-1)
+    if xhat0.shape != (n_e,):
+        raise ShapeError(f"xhat0 has shape {xhat0.shape}; expected ({n_e},)")
+    return xhat0
+
+
+def combined_estimate(estimator, block: np.ndarray, n: int) -> np.ndarray:
+    """``x̂`` (n_t, n) from the estimator states (n_t, n_e): the sum (34) for local observers."""
+    if isinstance(estimator, SlidingModeObserver) and estimator.local:
+        return block.reshape(block.shape[0], -1, n).sum(axis=1)
+    return block
+
+
 def estimator_tuples(estimator, plant: NonlinearPlant) -> tuple[tuple, tuple, tuple, int]:
     """``(est, filt, recon, n_e)`` for the kernel."""
     n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
@@ -118,17 +143,18 @@ def estimator_tuples(estimator, plant: NonlinearPlant) -> tuple[tuple, tuple, tu
         np.zeros(p, dtype=np.int64),
     )
     filt_none = (1.0, 0)
+    smo_none = (np.zeros((1, 1, p)), np.zeros(1), 0.0, 1.0, 0.0)
     if estimator is None:
-        return (0, np.zeros((1, n, p)), False, 0), filt_none, recon_none, 0
+        return (0, np.zeros((1, n, p)), False, 0, *smo_none), filt_none, recon_none, 0
     if isinstance(estimator, TSLuenbergerObserver):
         check_model_matches_plant(estimator.model, plant)
-        return ((1, _w(estimator.gains), False, n), filt_none, recon_none, n)
+        return ((1, _w(estimator.gains), False, n, *smo_none), filt_none, recon_none, n)
     filt = (float(estimator.tau), int(estimator.order))
     if isinstance(estimator, TSInverseObserver):
         check_model_matches_plant(estimator.model, plant)
         inv = estimator.inverse
         recon = (1, _w(inv.Dinv), _w(inv.Gamma), *_empty_tape(n), _w(inv.r, np.int64))
-        return (1, _w(estimator.gains), True, n), filt, recon, n
+        return (1, _w(estimator.gains), True, n, *smo_none), filt, recon, n
     if isinstance(estimator, NonlinearInverseObserver):
         check_model_matches_plant(estimator.model, plant)
         if estimator.plant is not plant and estimator.plant != plant:
@@ -144,5 +170,25 @@ def estimator_tuples(estimator, plant: NonlinearPlant) -> tuple[tuple, tuple, tu
             *tape_tuple(inv.tape()),
             _w(inv.relative_degree, np.int64),
         )
-        return (2, _w(estimator.gains), True, n), filt, recon, n
+        return (2, _w(estimator.gains), True, n, *smo_none), filt, recon, n
+    if isinstance(estimator, SlidingModeObserver):
+        check_model_matches_plant(estimator.model, plant)
+        inv = estimator.inverse
+        recon = (
+            2,
+            np.zeros((1, m, p)),
+            np.zeros((1, p, n)),
+            *tape_tuple(inv.tape()),
+            _w(inv.relative_degree, np.int64),
+        )
+        smo = (
+            _w(estimator.sliding),
+            _w(estimator.rho),
+            float(estimator.eta),
+            float(estimator.beta),
+            float(estimator.boundary_layer),
+        )
+        n_e = estimator.n_local
+        kind = 3 if estimator.local else 4
+        return (kind, _w(estimator.gains), False, n_e, *smo), filt, recon, n_e
     raise TypeError(f"unsupported estimator {type(estimator).__name__}")

@@ -25,10 +25,15 @@ The component groups are tuples (numba heterogeneous tuples), unpacked once per 
     ``[x_fb, t]``. ``feedback`` 0: ``x_fb = x̂``, 1: ``x_fb = x``.
 ``fault = (kinds, chans, par)``: see :meth:`tsfault.sim.signals.FaultProfile.arrays`.
 ``noise = (W, V, dt_w, dt_v)``: held process noise (n_w, n_x) and measurement noise (n_v, p).
-``est = (kind, Kobs, use_muhat, n_e)``: kind 0: none; 1: T–S Luenberger observer
+``est = (kind, Kobs, use_muhat, n_e, F, rho, eta, beta, layer)``: kind 0: none; 1: T–S
+    Luenberger observer
     ``x̂' = Σ h_i [A_i x̂ + B_i u − K_i (ŷ − y) (+ B_i μ̂)]``, ``ŷ = Σ h_i C_i x̂`` ((52) with
     ``use_muhat``); 2: the nonlinear form of Remark 4,
-    ``x̂' = f(x̂, u (+ μ̂)) − Σ h_i K_i (ŷ − y)``, ``ŷ = h(x̂)``.
+    ``x̂' = f(x̂, u (+ μ̂)) − Σ h_i K_i (ŷ − y)``, ``ŷ = h(x̂)``; 3: the robust sliding-mode
+    observer (20)–(24) with local states ``[x̂_1 | … | x̂_L]`` (``n_e = L n``), sliding
+    matrices F (L, q, p), ``ρ_i`` (L,), ``η``, ``β`` and a boundary layer (0 = none), and
+    ``x̂ = Σ x̂_i`` (34); 4: the same switching law in one blended observer (``n_e = n``).
+    Kinds 1–2 ignore F…layer.
 ``filt = (tau, order)``: the derivative filter (45), a cascade of ``order`` first-order
     stages per output; ``order = 0`` disables it.
 ``recon = (kind, Dinv, Gam, r_code, r_regs, r_out, rel_deg)``: the fault reconstruction;
@@ -88,22 +93,115 @@ def _held(table, dt_s, t_step):
 
 
 @numba.njit(cache=True)
+def _rsmo(h, y, u, xh, dxh, A, B, C, K, F, rho, eta, beta, layer, blended, ey, sv, gv, nuv):
+    """Sliding-mode observers with the switching law (24).
+
+    Local form (``blended = False``, the paper's (20)–(24)), on ``xh = [x̂_1 | … | x̂_L]``:
+    ``x̂_i' = A_i x̂_i + h_i B_i u − K_i (C_i x̂_i − h_i y) + h_i B_i ν_i`` with
+    ``s_i = F_i (C_i x̂_i − h_i y)``, ``M_i h_i B_i = F_i C_i h_i B_i``.
+    Blended form (``blended = True``, one estimate ``x̂``):
+    ``x̂' = Σ h_i [A_i x̂ + B_i u − K_i (C_i x̂ − y) + B_i ν_i]`` with ``s_i = F_i (C_i x̂ − y)``
+    and ``M_i B_i`` in (24). ``‖·‖`` of a matrix is the Frobenius norm (the spectral norm for the
+    paper's vector case); ``layer > 0`` replaces ``g/‖g‖`` by ``g/max(‖g‖, layer)``.
+    """
+    L = A.shape[0]
+    n = A.shape[1]
+    m = B.shape[2]
+    p = C.shape[1]
+    q = F.shape[1]
+    if blended:
+        for r in range(n):
+            dxh[r] = 0.0
+    for i in range(L):
+        hi = h[i]
+        if blended and hi == 0.0:
+            continue
+        o = 0 if blended else i * n
+        w = 1.0 if blended else hi
+        for jj in range(p):
+            acc = 0.0
+            for b in range(n):
+                acc += C[i, jj, b] * xh[o + b]
+            ey[jj] = acc - w * y[jj]
+        s_norm2 = 0.0
+        for k in range(q):
+            acc = 0.0
+            for jj in range(p):
+                acc += F[i, k, jj] * ey[jj]
+            sv[k] = acc
+            s_norm2 += acc * acc
+        s_norm = math.sqrt(s_norm2)
+        # g = s^T M_i (h_i) B_i (m,), with M_i (h_i) B_i = F_i C_i (h_i) B_i (q, m)
+        mhb_norm2 = 0.0
+        for a in range(m):
+            gv[a] = 0.0
+        for k in range(q):
+            for a in range(m):
+                mhb = 0.0
+                for jj in range(p):
+                    cb = 0.0
+                    for b in range(n):
+                        cb += C[i, jj, b] * B[i, b, a]
+                    mhb += F[i, k, jj] * cb
+                mhb *= w
+                mhb_norm2 += mhb * mhb
+                gv[a] += sv[k] * mhb
+        g_norm2 = 0.0
+        for a in range(m):
+            g_norm2 += gv[a] * gv[a]
+        g_norm = math.sqrt(g_norm2)
+        den = g_norm if g_norm > layer else layer
+        if g_norm == 0.0 or den == 0.0:
+            for a in range(m):
+                nuv[a] = 0.0
+        else:
+            gain = rho[i] * s_norm * math.sqrt(mhb_norm2)
+            if eta > 0.0:
+                gain += eta * 0.5**beta * s_norm ** (2.0 * beta)
+            for a in range(m):
+                nuv[a] = -gv[a] / den * gain
+        for r in range(n):
+            acc = 0.0
+            for b in range(n):
+                acc += A[i, r, b] * xh[o + b]
+            for a in range(m):
+                acc += w * B[i, r, a] * (u[a] + nuv[a])
+            for jj in range(p):
+                acc -= K[i, r, jj] * ey[jj]
+            if blended:
+                dxh[r] += hi * acc
+            else:
+                dxh[o + r] = acc
+
+
+@numba.njit(cache=True)
 def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, recon, wk):
     """Derivative ``ds`` of the augmented state; fills ``rec = [u, y, μ, μ̂]``."""
     f_code, f_regs, f_out, h_code, h_regs, h_out = plant
     A, B, C = ts
     c_kind, Kc, c_code, c_regs, c_out, feedback = ctrl
     W, V, dt_w, dt_v = noise
-    e_kind, Kobs, use_muhat, n_e = est
+    e_kind, Kobs, use_muhat, n_e, Fs, rho, eta, beta, layer = est
     tau, order = filt
     r_kind, Dinv, Gam, r_code, r_regs, r_out, rel_deg = recon
-    z, nu, h, y, yhat, u, mu, muhat, tmp_n, d, fx = wk
+    z, nu, h, y, yhat, u, mu, muhat, tmp_n, d, fx, xe, sv, gv, nuv = wk
     L = A.shape[0]
     n = A.shape[1]
     m = B.shape[2]
     p = C.shape[1]
     x = s[:n]
     xh = s[n : n + n_e]
+    # xe: the state estimate x_hat fed to premise, controller and inverse; for the sliding-mode
+    # observer it is the sum of the local estimates (34)
+    if e_kind == 0:
+        xe[:] = x
+    elif e_kind == 3:  # local observers: x_hat = sum_i x_hat_i (34)
+        xe[:] = 0.0
+        for i in range(L):
+            for b in range(n):
+                xe[b] += xh[i * n + b]
+    else:
+        xe[:] = xh[:n]
 
     # measured output y = h(x) + v(t)
     h_regs[:n] = x
@@ -116,10 +214,10 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
     if prem[8] == 0 or e_kind == 0:
         _weights(x, prem, z, nu, h)
     else:
-        _weights(xh, prem, z, nu, h)
+        _weights(xe, prem, z, nu, h)
 
     # controller
-    xfb = x if (feedback == 1 or e_kind == 0) else xh
+    xfb = x if feedback == 1 else xe
     if c_kind == 0:
         u[:] = 0.0
     elif c_kind == 1:
@@ -157,7 +255,7 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
                 for jj in range(p):
                     acc = d[rel_deg[jj], jj]
                     for b in range(n):
-                        acc -= Gam[i, jj, b] * xh[b]
+                        acc -= Gam[i, jj, b] * xe[b]
                     yhat[jj] = acc
                 for a in range(m):
                     acc = 0.0
@@ -168,7 +266,7 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
             muhat[a] -= u[a]
     elif r_kind == 2:
         # (40)/(46): u + mu = g^{-1}(x_hat, y, y_e', ..., y_e^(a))
-        r_regs[:n] = xh[:n]
+        r_regs[:n] = xe
         for k in range(order + 1):
             for j in range(p):
                 r_regs[n + k * p + j] = d[k, j]
@@ -217,6 +315,28 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
                     for jj in range(p):
                         acc -= h[i] * Kobs[i, r, jj] * yhat[jj]
             ds[n + r] = acc
+    elif e_kind == 3 or e_kind == 4:
+        _rsmo(
+            h,
+            y,
+            u,
+            xh,
+            ds[n : n + n_e],
+            A,
+            B,
+            C,
+            Kobs,
+            Fs,
+            rho,
+            eta,
+            beta,
+            layer,
+            e_kind == 4,
+            yhat,
+            sv,
+            gv,
+            nuv,
+        )
 
     # plant (2): x' = f(x, u + mu) + w(t)
     f_regs[:n] = x
@@ -237,11 +357,12 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
 def run(
     s0, dt, n_steps, method, stride, bound, plant, prem, ts, ctrl, fault, noise, est, filt, recon
 ):
-    """Integrate from ``s0``; returns ``(S, R, status, k_fail, i_fail)``.
+    """Integrate from ``s0``; returns ``(S, R, status, k_fail, i_fail, s_last)``.
 
     ``S`` (n_rec, n_s) augmented states and ``R`` (n_rec, 3m + p) recorded signals at every
     ``stride``-th step; ``status`` 0 ok, 1 non-finite, 2 a state left ``bound`` (n_s,);
-    ``k_fail`` the step and ``i_fail`` the offending component of the augmented state.
+    ``k_fail`` the step and ``i_fail`` the offending component of the augmented state;
+    ``s_last`` the augmented state at the end (at the failure: with the offending values).
     """
     A, B, C = ts
     L = A.shape[0]
@@ -263,6 +384,10 @@ def run(
         np.empty(max(n, m)),
         np.zeros((order + 1, p)),
         np.empty(n),
+        np.empty(n),
+        np.empty(est[4].shape[1]),
+        np.empty(m),
+        np.empty(m),
     )
     n_rec = n_steps // stride + 1
     S = np.full((n_rec, n_s), np.nan)
@@ -345,4 +470,4 @@ def run(
         if status != STATUS_OK:
             k_fail = k + 1
             break
-    return S, R, status, k_fail, i_fail
+    return S, R, status, k_fail, i_fail, s

@@ -12,8 +12,10 @@ from tsfault.errors import InvalidValueError, ShapeError
 from tsfault.model.plant import NonlinearPlant
 from tsfault.sim import kernel
 from tsfault.sim.assemble import (
+    combined_estimate,
     controller_tuple,
     estimator_tuples,
+    initial_estimate,
     plant_tuple,
     premise_tuple,
     ts_tuple,
@@ -97,11 +99,7 @@ def simulate(
         prem, ts = _trivial_premise(plant)
     ctrl = controller_tuple(controller, plant, model)
 
-    if xhat0 is None:
-        xhat0 = np.zeros(n_e)
-    xhat0 = np.asarray(xhat0, dtype=float).reshape(-1)
-    if xhat0.shape[0] != n_e:
-        raise ShapeError(f"xhat0 has shape {xhat0.shape}; expected ({n_e},)")
+    xhat0 = initial_estimate(estimator, plant, scenario.x0, xhat0, n_e)
     order = filt[1]
     s0 = np.concatenate([np.asarray(scenario.x0), xhat0, np.zeros(p * order)])
     if order:  # start the filter at rest on the initial output: w_1 = y(0), higher stages 0
@@ -110,7 +108,7 @@ def simulate(
     bound = np.full(s0.shape[0], float(scenario.bound))
 
     t0 = time.perf_counter()
-    S, R, status, k_fail, i_fail = kernel.run(
+    S, R, status, k_fail, i_fail, s_last = kernel.run(
         s0,
         scenario.dt,
         scenario.n_steps,
@@ -135,17 +133,24 @@ def simulate(
         keep = (k_fail - 1) // scenario.record_stride + 1  # rows recorded before the failure
         diverged_at = k_fail * scenario.dt
         offending = _state_name(plant, n_e, order, i_fail)
-        why = (
-            "became non-finite"
-            if status == kernel.STATUS_NONFINITE
-            else (f"left the bound |.| <= {bound[i_fail]:g}")
-        )
-        message = f"diverged at t = {diverged_at:.6g} s: {offending} {why}"
+        if status == kernel.STATUS_NONFINITE:
+            bad = np.flatnonzero(~np.isfinite(s_last))
+            names = [_state_name(plant, n_e, order, int(i)) for i in bad[:6]]
+            more = f" and {bad.size - 6} more" if bad.size > 6 else ""
+            message = (
+                f"diverged at t = {diverged_at:.6g} s: non-finite values in "
+                f"{', '.join(names)}{more}"
+            )
+        else:
+            message = (
+                f"diverged at t = {diverged_at:.6g} s: {offending} left the bound "
+                f"|.| <= {bound[i_fail]:g}"
+            )
     S, R, t = S[:keep], R[:keep], t[:keep]
     return SimulationResult(
         t=t,
         x=S[:, :n],
-        xhat=S[:, n : n + n_e],
+        xhat=combined_estimate(estimator, S[:, n : n + n_e], n),
         u=R[:, :m],
         y=R[:, m : m + p],
         mu=R[:, m + p : 2 * m + p],
@@ -175,7 +180,9 @@ def _state_name(plant: NonlinearPlant, n_e: int, order: int, i: int) -> str:
         return f"state {names[i]}"
     if i < n + n_e:
         j = i - n
-        return f"estimate of {names[j % n]}" if n_e == n else f"estimator state {j}"
+        if n_e == n:
+            return f"estimate of {names[j]}"
+        return f"local estimate x̂_{j // n + 1} of {names[j % n]}"
     k = i - n - n_e
     return f"derivative filter stage {k % order + 1} of output {k // order + 1}"
 
