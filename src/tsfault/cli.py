@@ -160,7 +160,9 @@ def _float_list(text: str) -> list[float]:
     try:
         values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of numbers")
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a comma-separated list of numbers"
+        ) from None
     if not values or any(not (v >= 0) or v == float("inf") for v in values):
         raise argparse.ArgumentTypeError(f"{text!r}: expected finite numbers >= 0")
     return values
