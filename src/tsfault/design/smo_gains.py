@@ -1,0 +1,1180 @@
+"""Theorem 1 of the paper (§3.1): the robust sliding-mode observer (20)–(24), checked and designed.
+
+Per rule ``i`` the observer (20)–(21) has the error system (22)::
+
+    e_i' = A_i^0 e_i - h_i B_i ΔF_i + h_i B_i ν,     A_i^0 = A_i - K_i C_i,
+
+the sliding surface (23) ``s_i = M_i e_i`` with ``M_i = F_i C_i`` and the switching law (24).
+For the proof the state is split as ``e_i = [e_i^1; e_i^2]`` so that ``B_i = [0; B_i2]``
+(25)–(26); ``M_i = [M_i1, M_i2]`` (27). Theorem 1 asks, for every rule,
+
+* ``A_i^0`` Hurwitz;
+* ``A_i^M = A^0_i11 - A^0_i12 M_i2^-1 M_i1`` (28) Hurwitz (the sliding motion (33): on
+  ``s_i = 0``, ``e_i^2 = -M_i2^-1 M_i1 e_i^1``; the OCR of the proof drops that minus sign,
+  (28) has it);
+* ``λ_max(A_i^s) <= 0`` with ``A_i^s = ½ (M_i^T M_i A_i^0 + A_i^0^T M_i^T M_i)`` (29)
+  (used in (31) to drop the term ``e^T A_i^s e`` of ``V' = s^T s'``, ``V = ½ s^T s`` (30)).
+
+Structural facts (proved here, checked in tests/test_smo_gains.py)
+-----------------------------------------------------------------
+
+1. **λ_max(A^s) <= 0 forces an invariant surface.** ``M`` (q, n) with rank q < n: for
+   ``x`` in ``ker M``, ``x^T A^s x = 0``; a negative semidefinite matrix with ``x^T S x = 0``
+   has ``S x = 0``, i.e. ``½ M^T M A^0 x = 0``, i.e. ``M A^0 x = 0``. So ``ker M`` must be
+   ``A^0``-invariant: the row space of ``M`` is left-invariant, ``M A^0 = -Λ M`` for some
+   ``Λ`` (q, q), and then ``A^s = -M^T sym(Λ) M``; ``λ_max(A^s) <= 0`` iff
+   ``sym(Λ) >= 0`` (on the range of ``M``). Equality ``λ_max(A^s) = 0`` is then forced (the
+   kernel of ``M`` is in the kernel of ``A^s``): the condition is non-strict, it can only hold
+   with equality, and it is tested with a relative tolerance.
+
+   For ``p = 1`` (``M = m^T``, ``w = A^0^T m``): ``A^s = ½ (m w^T + w m^T)`` has the nonzero
+   eigenvalues ``½ (m·w ± |m||w|)`` on ``span{m, w}`` (and 0 on its orthogonal complement), so
+   ``λ_max(A^s) >= 0`` with equality iff ``w = -c m``, ``c >= 0``.
+
+2. **With p = m, Theorem 1 contradicts Assumption 1.** ``M A^0 = -Λ M`` with
+   ``M = F C`` gives ``F C A = (F C K - Λ F) C``: the rows of ``F C A`` must lie in the row
+   space of ``C`` -- independent of ``K``. If ``F`` is square and invertible (``p = m``, needed
+   for ``M_i2`` invertible) this is ``C A = Γ C``: ``ker C`` is ``A``-invariant, hence
+   unobservable. So for ``p = m < n`` **no** ``K_i, F_i`` satisfy Theorem 1 for an observable
+   ``(A_i, C_i)`` (Assumption 1). For ``p = 1`` the infimum of ``λ_max(A^s)`` over ``K`` is
+   0, approached only as ``C K -> +∞`` and never attained when ``C A`` is not a multiple of
+   ``C``. For ``p > m`` the condition restricts ``F_i``: its rows must lie in the left null
+   space of ``C A (I - C^+ C)``.
+
+3. **With p = m, F_i and K_i cancel in (28).** ``M_i2^-1 M_i1 = C_2^-1 F^-1 F C_1 = C_2^-1 C_1``
+   and the ``K_1`` terms of ``A^0_11`` and ``A^0_12`` cancel: ``A_i^M = A_11 - A_12 C_2^-1 C_1``,
+   the zero dynamics of ``(A_i, B_i, C_i)`` (its invariant zeros). No gain or sliding matrix
+   moves it; Example 1 has ``A_i^M = -1.89`` in both rules (the zero of ``3 s + 5.67``). In
+   general ``A^M`` is the equivalent-control dynamics ``(I - B (M B)^-1 M) A^0`` restricted to
+   ``ker M``, so ``M_i2`` invertible iff ``M_i B_i`` invertible (``B_i2`` invertible).
+
+4. Under ``M A^0 = -Λ M`` the spectrum of ``A^0`` is ``eig(A^M) ∪ eig(-Λ)`` (block
+   triangular in a basis adapted to ``ker M``), which :func:`design_theorem1` uses.
+
+Public functions: :func:`theorem1_partition` (25)–(26), :func:`equivalent_dynamics` (28),
+:func:`lyapunov_rate_matrix` (29), :func:`check_theorem1`, :func:`design_theorem1` (where the
+structure allows it), :func:`design_relaxed` (a stated deviation from Theorem 1).
+
+Conventions: a permutation ``perm`` (n,) maps the original state ``x`` to the reordered one
+``z = x[perm]``; then ``A' = A[perm][:, perm]``, ``B' = B[perm]``, ``C' = C[:, perm]``,
+``K' = K[perm]``. Rule indices in messages are 1-based as in the paper.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tsfault.design.lmi import undetectable_modes
+from tsfault.design.observer_gains import DesignResult, design_observer_gains
+from tsfault.errors import DesignError, InvalidValueError, NotApplicableError, ShapeError
+from tsfault.model.ts_model import TSModel
+
+__all__ = [
+    "RelaxedDesign",
+    "Theorem1Check",
+    "Theorem1Design",
+    "Theorem1Partition",
+    "Theorem1Rule",
+    "check_theorem1",
+    "design_relaxed",
+    "design_theorem1",
+    "equivalent_dynamics",
+    "lyapunov_rate_matrix",
+    "theorem1_partition",
+]
+
+
+# --------------------------------------------------------------------------------------------
+# small helpers
+# --------------------------------------------------------------------------------------------
+
+
+def _freeze(arr):
+    if arr is None:
+        return None
+    out = np.ascontiguousarray(arr)
+    out.setflags(write=False)
+    return out
+
+
+def _nonneg(name: str, value: float, *, positive: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidValueError(f"{name} is {value!r}; expected a number") from None
+    ok = math.isfinite(v) and (v > 0.0 if positive else v >= 0.0)
+    if not ok:
+        raise InvalidValueError(
+            f"{name} is {value!r}; expected a finite number {'> 0' if positive else '>= 0'}"
+        )
+    return v
+
+
+def _stack(name: str, value, L: int, shape_tail: tuple[int | None, int | None]) -> np.ndarray:
+    """``value`` as an (L, r, c) float stack; a single (r, c) matrix is repeated."""
+    try:
+        a = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidValueError(f"{name} is not a numeric array: {value!r}") from None
+    if a.ndim == 2:
+        a = np.repeat(a[None], L, axis=0)
+    r, c = shape_tail
+    exp = f"({L}, {r if r is not None else 'q'}, {c}) or ({r if r is not None else 'q'}, {c})"
+    if a.ndim != 3 or a.shape[0] != L:
+        raise ShapeError(f"{name} has shape {np.shape(value)}; expected {exp}")
+    if (r is not None and a.shape[1] != r) or (c is not None and a.shape[2] != c):
+        raise ShapeError(f"{name} has shape {np.shape(value)}; expected {exp}")
+    if not np.all(np.isfinite(a)):
+        raise InvalidValueError(f"{name} has non-finite entries; expected finite numbers")
+    return a
+
+
+def _model(model) -> TSModel:
+    if not isinstance(model, TSModel):
+        raise InvalidValueError(f"model is {type(model).__name__}; expected a TSModel")
+    return model
+
+
+def _fmt_eigs(eigs) -> str:
+    if eigs is None:
+        return "n/a"
+    parts = []
+    for z in np.sort_complex(np.asarray(eigs, dtype=np.complex128)):
+        if abs(z.imag) <= 1e-12 * max(1.0, abs(z)):
+            parts.append(f"{z.real:.4g}")
+        else:
+            parts.append(f"{z.real:.4g}{z.imag:+.4g}j")
+    return "[" + ", ".join(parts) + "]"
+
+
+def _row_space_residual(X: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Best ``Γ`` with ``X ≈ Γ C`` (least squares) and the residual ``X - Γ C``."""
+    Cp = np.linalg.pinv(C)
+    G = X @ Cp
+    return G, X - G @ C
+
+
+# --------------------------------------------------------------------------------------------
+# the partition (25)-(26)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Theorem1Partition:
+    """State reordering that puts ``B_i`` in the form ``[0; B_i2]`` of (25)–(26).
+
+    Attributes
+    ----------
+    exists : bool
+        Every ``B_i`` has at most ``m`` nonzero rows (else no permutation gives ``[0; B_i2]``
+        with ``B_i2`` (m, m) and ``M_i2`` of (27) cannot be square).
+    perms : int array (L, n) or None
+        Per rule, ``z = x[perm]`` puts ``e^1`` (n1 entries) first and ``e^2`` (m entries, the
+        rows where ``B_i`` is nonzero, padded with zero rows if fewer) last; ``None`` if the
+        partition does not exist. Inside ``e^1`` and ``e^2`` the original order is kept.
+    common : bool
+        The same permutation serves every rule (the union of the nonzero rows has at most
+        ``m`` elements).
+    reordered : bool
+        Some ``perm`` is not the identity: the paper's coordinates must be reordered.
+    n1, n2 : int
+        Sizes of ``e^1`` and ``e^2`` (``n2 = m``; ``n1 = n - m``).
+    nonzero_rows : tuple of tuples of int
+        Per rule, the 0-based rows of ``B_i`` with an entry ``> tol * max(1, max |B|)``.
+    B2_rank : tuple of int
+        Per rule, ``rank B_i2`` (``m`` for a full-rank ``B_i``, Assumption 1); 0 if the
+        partition does not exist.
+    message : str
+    """
+
+    exists: bool
+    perms: np.ndarray | None
+    common: bool
+    reordered: bool
+    n1: int
+    n2: int
+    nonzero_rows: tuple[tuple[int, ...], ...]
+    B2_rank: tuple[int, ...]
+    message: str
+
+    @property
+    def perm(self) -> np.ndarray:
+        """The common permutation (n,); raises if the rules need different ones."""
+        if self.perms is None or not self.common:
+            raise NotApplicableError(
+                f"partition: a common permutation was asked for; found {self.message}"
+            )
+        return self.perms[0]
+
+
+def theorem1_partition(B, *, tol: float = 1e-12) -> Theorem1Partition:
+    """State reordering for ``B_i = [0; B_i2]`` (25)–(26); ``B`` (L, n, m), (n, m) or a model.
+
+    A row of ``B_i`` counts as nonzero if an entry exceeds ``tol * max(1, max |B|)``. If the
+    union over the rules of the nonzero rows has at most ``m`` elements one permutation serves
+    all rules (``common``); otherwise each rule gets its own (each local observer (20) is
+    analysed on its own in Theorem 1, so per-rule coordinates are legitimate there). A rule
+    with more than ``m`` nonzero rows has no such partition (``exists`` False).
+
+    Example 1 (``B_i = [b_i; 0]``): ``perm = (1, 0)``, the reordered state is ``(x2, x1)``.
+    """
+    if isinstance(B, TSModel):
+        B = B.B
+    tol = _nonneg("tol", tol)
+    try:
+        b = np.array(B, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidValueError(f"B is not a numeric array: {B!r}") from None
+    if b.ndim == 2:
+        b = b[None]
+    if b.ndim != 3 or b.shape[1] < 1 or b.shape[2] < 1:
+        raise ShapeError(f"B has shape {np.shape(B)}; expected (L, n, m) or (n, m)")
+    if not np.all(np.isfinite(b)):
+        raise InvalidValueError("B has non-finite entries; expected finite numbers")
+    L, n, m = b.shape
+    if m > n:
+        raise ShapeError(f"B has shape {b.shape}; expected m = {m} <= n = {n} inputs")
+    thr = tol * max(1.0, float(np.max(np.abs(b))))
+    nz = tuple(
+        tuple(int(j) for j in np.flatnonzero(np.max(np.abs(b[i]), axis=1) > thr)) for i in range(L)
+    )
+    too_many = [i for i in range(L) if len(nz[i]) > m]
+    if too_many:
+        detail = "; ".join(
+            f"B_{i + 1} has {len(nz[i])} nonzero rows {[r + 1 for r in nz[i]]}" for i in too_many
+        )
+        msg = (
+            f"the partition B_i = [0; B_i2] of (25)-(26) does not exist: {detail}; expected at "
+            f"most m = {m} (then M_i2 of (27) cannot be square and A_i^M (28) is undefined)"
+        )
+        return Theorem1Partition(
+            exists=False,
+            perms=None,
+            common=False,
+            reordered=False,
+            n1=n - m,
+            n2=m,
+            nonzero_rows=nz,
+            B2_rank=(0,) * L,
+            message=msg,
+        )
+
+    def perm_for(rows: set[int]) -> np.ndarray:
+        rows = set(rows)
+        rest = [j for j in range(n) if j not in rows]
+        while len(rows) < m:  # pad e^2 with zero rows of B, taken from the end
+            rows.add(rest.pop())
+        return np.array(rest + sorted(rows), dtype=np.int64)
+
+    union = set().union(*map(set, nz))
+    common = len(union) <= m
+    perms = np.stack([perm_for(union) if common else perm_for(set(nz[i])) for i in range(L)])
+    reordered = bool(np.any(perms != np.arange(n)))
+    ranks = tuple(int(np.linalg.matrix_rank(b[i][perms[i]][n - m :])) for i in range(L))
+    names = [f"x{j + 1}" for j in range(n)]
+    if common:
+        order = "(" + ", ".join(names[j] for j in perms[0]) + ")"
+        msg = (
+            f"common partition, state order {order}"
+            + (" (reordered)" if reordered else " (no reordering needed)")
+            + f"; e^1 has {n - m}, e^2 has {m} entries"
+        )
+    else:
+        msg = "the rules need different permutations: " + "; ".join(
+            f"rule {i + 1}: (" + ", ".join(names[j] for j in perms[i]) + ")" for i in range(L)
+        )
+    if any(r < m for r in ranks):
+        msg += "; rank B_i2 = " + ", ".join(map(str, ranks)) + f" (< m = {m} violates Assumption 1)"
+    return Theorem1Partition(
+        exists=True,
+        perms=_freeze(perms),
+        common=common,
+        reordered=reordered,
+        n1=n - m,
+        n2=m,
+        nonzero_rows=nz,
+        B2_rank=ranks,
+        message=msg,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# the matrices (28), (29)
+# --------------------------------------------------------------------------------------------
+
+
+def equivalent_dynamics(A0, M, n1: int) -> np.ndarray:
+    """``A^M = A^0_11 - A^0_12 M_2^-1 M_1`` (28), in reordered coordinates; array (n1, n1).
+
+    ``A0`` (n, n) and ``M`` (q, n) are already reordered (``e = [e^1; e^2]``, ``e^1`` of size
+    ``n1``); ``M_2 = M[:, n1:]`` must be square (``q = n - n1``) and invertible. On the surface
+    ``s = M_1 e^1 + M_2 e^2 = 0``, ``e^2 = -M_2^-1 M_1 e^1`` and (25) becomes (33).
+    """
+    a0 = np.asarray(A0, dtype=np.float64)
+    m_ = np.asarray(M, dtype=np.float64)
+    n = a0.shape[0]
+    if a0.shape != (n, n) or m_.ndim != 2 or m_.shape[1] != n or not (0 <= n1 <= n):
+        raise ShapeError(
+            f"A0 {a0.shape}, M {m_.shape}, n1 = {n1}; expected (n, n), (q, n), 0 <= n1 <= n"
+        )
+    M1, M2 = m_[:, :n1], m_[:, n1:]
+    if M2.shape[0] != M2.shape[1]:
+        raise ShapeError(f"M_2 has shape {M2.shape}; expected a square matrix for (28)")
+    if M2.size and np.linalg.cond(M2) > 1e12:
+        raise InvalidValueError(
+            f"M_2 is singular (condition number {np.linalg.cond(M2):.3g}); expected invertible"
+        )
+    return a0[:n1, :n1] - a0[:n1, n1:] @ np.linalg.solve(M2, M1)
+
+
+def lyapunov_rate_matrix(M, A0) -> np.ndarray:
+    """``A^s = ½ (M^T M A^0 + A^0^T M^T M)`` (29); ``M`` (q, n), ``A0`` (n, n); array (n, n).
+
+    ``V = ½ s^T s`` (30) along ``e' = A^0 e`` has ``V' = e^T A^s e`` (31).
+    """
+    m_ = np.asarray(M, dtype=np.float64)
+    a0 = np.asarray(A0, dtype=np.float64)
+    G = m_.T @ m_
+    X = G @ a0
+    return 0.5 * (X + X.T)
+
+
+# --------------------------------------------------------------------------------------------
+# structure: which F allow λ_max(A^s) <= 0 at all
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Structure:
+    N: np.ndarray  # C A (I - C^+ C), (p, n)
+    Gamma: np.ndarray  # least-squares C A ≈ Γ C, (p, p)
+    residual: float  # ||N||_F / ||C A||_F (relative)
+    F: np.ndarray | None  # a feasible F (m, p) with F C B = I, or None
+    dim: int  # dimension of the left null space of N
+    reason: str  # why F is None
+
+
+def _structure(A: np.ndarray, B: np.ndarray, C: np.ndarray, tol: float) -> _Structure:
+    p = C.shape[0]
+    m = B.shape[1]
+    CA = C @ A
+    Gamma, N = _row_space_residual(CA, C)
+    scale = max(float(np.linalg.norm(CA)), 1e-300)
+    rel = float(np.linalg.norm(N)) / scale
+    U, s, _ = np.linalg.svd(N)
+    thr = tol * max(1.0, float(np.linalg.norm(C, 2) * np.linalg.norm(A, 2)))
+    rank = int(np.sum(s > thr))
+    Z = U[:, rank:]  # (p, d): Z^T N = 0
+    d = p - rank
+    if d < m:
+        return _Structure(
+            N,
+            Gamma,
+            rel,
+            None,
+            d,
+            f"the left null space of C A (I - C^+ C) has dimension {d} < m = {m}",
+        )
+    ZCB = Z.T @ C @ B
+    r = int(np.linalg.matrix_rank(ZCB, tol=thr))
+    if r < m:
+        return _Structure(
+            N,
+            Gamma,
+            rel,
+            None,
+            d,
+            f"every admissible F gives rank(F C B) <= {r} < m = {m}, so M B and M_2 are singular",
+        )
+    F = np.linalg.pinv(ZCB) @ Z.T
+    return _Structure(N, Gamma, rel, F, d, "")
+
+
+# --------------------------------------------------------------------------------------------
+# the check
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Theorem1Rule:
+    """Theorem 1's conditions for one rule (1-based ``rule``).
+
+    Attributes
+    ----------
+    rule : int
+    A0 : array (n, n)
+        ``A_i^0 = A_i - K_i C_i`` (original coordinates).
+    A0_eigs : complex array (n,)
+    A0_hurwitz : bool
+    M : array (q, n)
+        ``M_i = F_i C_i`` (23), original coordinates.
+    M1, M2 : arrays (q, n1), (q, m) or None
+        Blocks of ``M_i`` in the reordered coordinates (27).
+    M2_cond : float
+        Condition number of ``M_i2`` (``inf`` if not square or singular).
+    AM : array (n1, n1) or None
+        ``A_i^M`` (28); ``None`` if the partition does not exist or ``M_i2`` is not square or
+        not invertible (``AM_reason`` says which).
+    AM_eigs : complex array or None
+    AM_hurwitz : bool or None
+    AM_reason : str
+    As : array (n, n)
+        ``A_i^s`` (29), original coordinates (its eigenvalues do not depend on the ordering).
+    As_eigs : array (n,)
+        Ascending.
+    As_max : float
+        ``λ_max(A_i^s)``.
+    As_max_normalised : float
+        ``λ_max(A_i^s) / ||M_i||²`` (``A^s`` scales with ``F²``; this number does not).
+    As_ok : bool
+        ``λ_max(A_i^s) <= tol * ||M_i||² ||A_i^0||`` (the condition can only hold with
+        equality when ``rank M_i < n``, so it is tested with a relative tolerance).
+    invariance_residual : float
+        ``min_Λ ||M_i A_i^0 + Λ M_i||_F / (||M_i|| ||A_i^0||)``: 0 iff ``ker M_i`` is
+        ``A_i^0``-invariant, which ``λ_max(A_i^s) <= 0`` needs when ``rank M_i < n``.
+    Lambda : array (q, q)
+        The least-squares ``Λ`` of ``M_i A_i^0 ≈ -Λ M_i``.
+    structural_residual : float
+        ``||F_i C_i A_i (I - C_i^+ C_i)||_F / ||F_i C_i A_i||_F``: 0 iff some ``K_i`` gives an
+        invariant ``ker M_i`` with this ``F_i`` (independent of ``K_i``).
+    gain_can_fix_As : bool
+        Some ``K_i`` makes ``λ_max(A_i^s) <= 0`` with this ``F_i``.
+    some_F_can_fix_As : bool
+        Some ``F_i`` (with ``M_i B_i`` invertible) and ``K_i`` make ``λ_max(A_i^s) <= 0``.
+    CA_fit_residual : float
+        ``||C_i A_i - Γ C_i||_F / ||C_i A_i||_F`` at the least-squares ``Γ`` (for ``p = m``
+        this 0 is necessary and sufficient for ``some_F_can_fix_As``).
+    failures : tuple of str
+    """
+
+    rule: int
+    A0: np.ndarray
+    A0_eigs: np.ndarray
+    A0_hurwitz: bool
+    M: np.ndarray
+    M1: np.ndarray | None
+    M2: np.ndarray | None
+    M2_cond: float
+    AM: np.ndarray | None
+    AM_eigs: np.ndarray | None
+    AM_hurwitz: bool | None
+    AM_reason: str
+    As: np.ndarray
+    As_eigs: np.ndarray
+    As_max: float
+    As_max_normalised: float
+    As_ok: bool
+    invariance_residual: float
+    Lambda: np.ndarray
+    structural_residual: float
+    gain_can_fix_As: bool
+    some_F_can_fix_As: bool
+    CA_fit_residual: float
+    failures: tuple[str, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class Theorem1Check:
+    """Theorem 1's hypotheses for given ``K_i``, ``F_i``; see :func:`check_theorem1`.
+
+    Attributes
+    ----------
+    holds : bool
+        Every condition of Theorem 1 holds for every rule.
+    rules : tuple of Theorem1Rule
+    partition : Theorem1Partition
+    failures : tuple of str
+        Each failed condition, with its equation number and rule.
+    tol : float
+    structural_note : str
+        The left-invariance analysis (why ``λ_max(A^s) <= 0`` fails, and whether any gain
+        could fix it).
+    message : str
+    """
+
+    holds: bool
+    rules: tuple[Theorem1Rule, ...]
+    partition: Theorem1Partition
+    failures: tuple[str, ...]
+    tol: float
+    structural_note: str
+    message: str
+
+    @property
+    def A0_max_real(self) -> np.ndarray:
+        """Largest real part of ``eig(A_i^0)`` per rule; (L,)."""
+        return np.array([float(np.max(r.A0_eigs.real)) for r in self.rules])
+
+    @property
+    def AM_max_real(self) -> np.ndarray:
+        """Largest real part of ``eig(A_i^M)`` per rule (NaN if undefined); (L,)."""
+        return np.array(
+            [
+                float(np.max(r.AM_eigs.real))
+                if r.AM_eigs is not None and r.AM_eigs.size
+                else math.nan
+                for r in self.rules
+            ]
+        )
+
+    @property
+    def As_max(self) -> np.ndarray:
+        """``λ_max(A_i^s)`` per rule; (L,)."""
+        return np.array([r.As_max for r in self.rules])
+
+    def summary(self) -> str:
+        """A short text report: the three conditions per rule, the verdict, the structure."""
+        p = self.partition
+        lines = [
+            f"Theorem 1 check ({len(self.rules)} rules): partition: {p.message}",
+        ]
+        for r in self.rules:
+            am = _fmt_eigs(r.AM_eigs) if r.AM_eigs is not None else f"undefined ({r.AM_reason})"
+            lines += [
+                f"  rule {r.rule}: eig(A^0) = {_fmt_eigs(r.A0_eigs)} "
+                f"[{'Hurwitz' if r.A0_hurwitz else 'NOT Hurwitz'}]",
+                f"          eig(A^M) = {am}"
+                + (
+                    f" [{'Hurwitz' if r.AM_hurwitz else 'NOT Hurwitz'}]"
+                    if r.AM_hurwitz is not None
+                    else ""
+                ),
+                f"          λ_max(A^s) = {r.As_max:.6g} (/||M||² = {r.As_max_normalised:.4g}) "
+                f"[{'<= 0' if r.As_ok else '> 0'}]; left-invariance residual "
+                f"{r.invariance_residual:.3g}; C A ≈ Γ C residual {r.CA_fit_residual:.3g}",
+            ]
+        lines.append(
+            "  verdict: Theorem 1's hypotheses "
+            + ("HOLD" if self.holds else "do NOT hold: " + "; ".join(self.failures))
+        )
+        if self.structural_note:
+            lines.append("  structure: " + self.structural_note)
+        return "\n".join(lines)
+
+
+def _rule_check(
+    i: int,
+    A: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    K: np.ndarray,
+    F: np.ndarray,
+    part: Theorem1Partition,
+    tol: float,
+) -> Theorem1Rule:
+    m = B.shape[1]
+    lab = i + 1
+    fails: list[str] = []
+    A0 = A - K @ C
+    a0_eigs = np.linalg.eigvals(A0)
+    a0_ok = bool(np.max(a0_eigs.real) < 0.0)
+    if not a0_ok:
+        worst = a0_eigs[int(np.argmax(a0_eigs.real))]
+        fails.append(
+            f"(22) A_{lab}^0 = A_{lab} - K_{lab} C_{lab} is not Hurwitz "
+            f"(eigenvalue {_fmt_eigs([worst])[1:-1]})"
+        )
+    M = F @ C
+    # (27)-(28) in reordered coordinates
+    M1 = M2 = AM = am_eigs = None
+    am_ok: bool | None = None
+    m2_cond = math.inf
+    reason = ""
+    if not part.exists:
+        reason = "the partition (25)-(26) does not exist"
+        fails.append(f"(25)-(26) rule {lab}: {part.message}")
+    else:
+        perm = part.perms[i]
+        n1 = part.n1
+        Mr = M[:, perm]
+        A0r = A0[perm][:, perm]
+        M1, M2 = Mr[:, :n1], Mr[:, n1:]
+        if M2.shape[0] != M2.shape[1]:
+            reason = (
+                f"M_{lab}2 has shape {M2.shape}; expected square ({m}, {m}): F_{lab} needs {m} rows"
+            )
+            fails.append(f"(27) {reason}")
+        else:
+            m2_cond = float(np.linalg.cond(M2))
+            if not (m2_cond < 1.0 / max(tol, 1e-300)):
+                reason = (
+                    f"M_{lab}2 = {np.array2string(M2, precision=4)} is singular "
+                    f"(cond {m2_cond:.3g})"
+                )
+                fails.append(f"(27)-(28) {reason}")
+            else:
+                AM = equivalent_dynamics(A0r, Mr, n1)
+                am_eigs = np.linalg.eigvals(AM) if AM.size else np.zeros(0, dtype=np.complex128)
+                am_ok = bool(am_eigs.size == 0 or np.max(am_eigs.real) < 0.0)
+                if not am_ok:
+                    fails.append(
+                        f"(28) A_{lab}^M is not Hurwitz (eigenvalues {_fmt_eigs(am_eigs)})"
+                    )
+    # (29)
+    As = lyapunov_rate_matrix(M, A0)
+    as_eigs = np.linalg.eigvalsh(As)
+    as_max = float(as_eigs[-1])
+    m_norm2 = float(np.linalg.norm(M, 2)) ** 2
+    scale = max(m_norm2 * float(np.linalg.norm(A0, 2)), 1e-300)
+    as_ok = bool(as_max <= tol * scale)
+    # left invariance of ker M under A0
+    MA0 = M @ A0
+    Lam_neg, R = _row_space_residual(MA0, M)
+    inv_res = float(np.linalg.norm(R)) / max(
+        float(np.linalg.norm(M, 2) * np.linalg.norm(A0, 2)), 1e-300
+    )
+    FCA = F @ C @ A
+    _, Rs = _row_space_residual(FCA, C)
+    s_res = float(np.linalg.norm(Rs)) / max(float(np.linalg.norm(FCA)), 1e-300)
+    st = _structure(A, B, C, tol)
+    gain_ok = s_res <= tol * max(1.0, float(np.linalg.cond(C)))
+    if not as_ok:
+        why = (
+            f"(29) λ_max(A_{lab}^s) = {as_max:.6g} > 0 "
+            f"(normalised {as_max / max(m_norm2, 1e-300):.4g}); "
+            f"ker M_{lab} is not A_{lab}^0-invariant (left-invariance residual {inv_res:.3g})"
+        )
+        if not gain_ok:
+            why += f"; no K_{lab} can fix it with this F_{lab}"
+            why += "" if st.F is not None else f", nor any F_{lab} ({st.reason})"
+        fails.append(why)
+    return Theorem1Rule(
+        rule=lab,
+        A0=_freeze(A0),
+        A0_eigs=_freeze(a0_eigs),
+        A0_hurwitz=a0_ok,
+        M=_freeze(M),
+        M1=_freeze(M1),
+        M2=_freeze(M2),
+        M2_cond=m2_cond,
+        AM=_freeze(AM),
+        AM_eigs=_freeze(am_eigs),
+        AM_hurwitz=am_ok,
+        AM_reason=reason,
+        As=_freeze(As),
+        As_eigs=_freeze(as_eigs),
+        As_max=as_max,
+        As_max_normalised=as_max / max(m_norm2, 1e-300),
+        As_ok=as_ok,
+        invariance_residual=inv_res,
+        Lambda=_freeze(-Lam_neg),
+        structural_residual=s_res,
+        gain_can_fix_As=bool(gain_ok),
+        some_F_can_fix_As=st.F is not None,
+        CA_fit_residual=st.residual,
+        failures=tuple(fails),
+    )
+
+
+def _structural_note(model: TSModel, rules: tuple[Theorem1Rule, ...], tol: float) -> str:
+    m, p = model.n_inputs, model.n_outputs
+    impossible = [r for r in rules if not r.some_F_can_fix_As]
+    if not impossible:
+        return ""
+    parts = []
+    for r in impossible:
+        i = r.rule - 1
+        A, C = model.A[i], model.C[i]
+        G, R = _row_space_residual(C @ A, C)
+        parts.append(
+            f"rule {r.rule}: C A = {np.array2string(C @ A, precision=4)}, best fit Γ C with "
+            f"Γ = {np.array2string(G, precision=4)} leaves {np.array2string(R, precision=4)} "
+            f"(relative residual {r.CA_fit_residual:.3g})"
+        )
+    head = (
+        "λ_max(A_i^s) <= 0 with rank M_i < n needs M_i A_i^0 = -Λ M_i (ker M_i A_i^0-invariant, "
+        "sym Λ >= 0), i.e. F_i C_i A_i = (F_i C_i K_i - Λ F_i) C_i: the rows of F_i C_i A_i in the "
+        "row space of C_i, whatever K_i. "
+    )
+    if p == m:
+        head += (
+            f"With p = m = {m} (F_i invertible) this is C_i A_i = Γ C_i: ker C_i would be "
+            "A_i-invariant, i.e. unobservable, contradicting Assumption 1. Theorem 1 cannot be "
+            "satisfied by any K_i, F_i: "
+        )
+        if p == 1:
+            head += (
+                "(for p = 1, λ_max(A^s) = ½(m·w + |m||w|) > 0, w = A^0^T m; its infimum over "
+                "K_i is 0, approached only as C K_i -> +∞) "
+            )
+    else:
+        head += "No F_i (with M_i B_i invertible) satisfies it for: "
+    return head + "; ".join(parts)
+
+
+def check_theorem1(model: TSModel, K, F, *, tol: float = 1e-9) -> Theorem1Check:
+    """Theorem 1's hypotheses for observer gains ``K`` and sliding matrices ``F``.
+
+    ``K`` (L, n, p) or (n, p): the ``K_i`` of (20); ``F`` (L, q, p) or (q, p): ``M_i = F_i C_i``
+    of (23) (``q = m`` is needed for ``M_i2`` square). Per rule: ``A_i^0`` Hurwitz (strictly,
+    by its eigenvalues), ``A_i^M`` (28) in the coordinates of :func:`theorem1_partition`
+    Hurwitz (``M_i2`` must be square and invertible, condition number ``< 1/tol``), and
+    ``λ_max(A_i^s) <= tol ||M_i||² ||A_i^0||`` (29). Also the left-invariance residual of
+    ``ker M_i`` under ``A_i^0`` and whether any ``K_i`` / any ``F_i`` could satisfy (29) at all
+    (module docstring, facts 1–2). Nothing raises for a failed condition: it is reported.
+
+    For Example 1 (``p = m = 1``, ``C = [3, 2]``): ``C A_1 = [6, 1.87]`` is not a multiple of
+    ``[3, 2]``, so ``λ_max(A_i^s) > 0`` for every ``K_i``, ``F_i`` (``structural_note``).
+    """
+    model = _model(model)
+    tol = _nonneg("tol", tol, positive=True)
+    L, n, p = model.n_rules, model.n_states, model.n_outputs
+    k = _stack("K", K, L, (n, p))
+    f = _stack("F", F, L, (None, p))
+    part = theorem1_partition(model.B)
+    rules = tuple(
+        _rule_check(i, model.A[i], model.B[i], model.C[i], k[i], f[i], part, tol) for i in range(L)
+    )
+    fails = tuple(x for r in rules for x in r.failures)
+    holds = not fails
+    note = _structural_note(model, rules, tol)
+    msg = (
+        "Theorem 1's hypotheses hold for every rule"
+        if holds
+        else f"Theorem 1's hypotheses fail: {len(fails)} condition(s)"
+    )
+    return Theorem1Check(
+        holds=holds,
+        rules=rules,
+        partition=part,
+        failures=fails,
+        tol=tol,
+        structural_note=note,
+        message=msg,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# design by Theorem 1 (where the structure allows it)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Theorem1Design:
+    """Gains satisfying Theorem 1, re-checked in numpy.
+
+    Attributes
+    ----------
+    status : str
+        ``"certified"``.
+    gains : array (L, n, p)
+        ``K_i`` (original coordinates).
+    F : array (L, m, p)
+        ``F_i`` (normalised so that ``M_i B_i = F_i C_i B_i = I``).
+    Lambda : array (L, m, m)
+        ``Λ_i = sliding_rate I``: ``M_i A_i^0 = -Λ_i M_i``, so ``s_i' = -Λ_i s_i + M_i h_i B_i
+        (ν - ΔF_i)`` and ``A_i^s = -sliding_rate M_i^T M_i``.
+    invariance_residual : array (L,)
+        Numpy ``||M_i A_i^0 + Λ_i M_i||_F / (||M_i|| ||A_i^0||)``.
+    AM_certificates : tuple of DesignResult or None
+        Per rule, the LMI certificate of ``A_i^M``'s decay rate when ``K_i`` moves it
+        (``p > m``); ``None`` when ``A_i^M`` is fixed (``p = m``: the plant's zero dynamics).
+    check : Theorem1Check
+        :func:`check_theorem1` on the result (``check.holds`` is True).
+    alpha, sliding_rate : float
+        Decay rates required of ``A_i^M`` and of ``s_i``
+        (``eig A_i^0 = eig A_i^M ∪ {-sliding_rate}``).
+    partition : Theorem1Partition
+    message : str
+    """
+
+    status: str
+    gains: np.ndarray
+    F: np.ndarray
+    Lambda: np.ndarray
+    invariance_residual: np.ndarray
+    AM_certificates: tuple[DesignResult | None, ...]
+    check: Theorem1Check
+    alpha: float
+    sliding_rate: float
+    partition: Theorem1Partition
+    message: str
+
+
+def _require_rank_cb(model: TSModel, name: str) -> None:
+    """``rank(C_i B_i) = m`` for every rule, else :class:`NotApplicableError`."""
+    m = model.n_inputs
+    for i in range(model.n_rules):
+        r = int(np.linalg.matrix_rank(model.C[i] @ model.B[i]))
+        if r < m:
+            raise NotApplicableError(
+                f"{name}: rank(C_{i + 1} B_{i + 1}) = {r}; expected m = {m}: every F_{i + 1} "
+                f"gives a singular M_{i + 1} B_{i + 1} = F C B, so M_{i + 1}2 is singular and the "
+                "sliding motion (28) is undefined; strategy 1 does not apply"
+            )
+
+
+def _impossible_message(model: TSModel, bad: list[tuple[int, _Structure, float | None]]) -> str:
+    """Why Theorem 1 is impossible in the rules ``bad`` = [(i, structure, given-F residual)]."""
+    n, m, p = model.n_states, model.n_inputs, model.n_outputs
+    labs = ", ".join(str(i + 1) for i, _, _ in bad)
+    text = (
+        f"design_theorem1 for {model.name or 'the model'}: Theorem 1 cannot be satisfied in "
+        f"rule(s) {labs}: λ_max(A_i^s) <= 0 (29) with rank M_i < n = {n} needs the "
+        "left-invariance M_i A_i^0 = -Λ M_i (ker M_i invariant under A_i^0 = A_i - K_i C_i, "
+        "sym Λ >= 0), i.e. F_i C_i A_i = (F_i C_i K_i - Λ F_i) C_i: the rows of F_i C_i A_i must "
+        "lie in the row space of C_i, whatever K_i. "
+    )
+    if p == m:
+        text += (
+            f"With p = m = {m} (F_i square, and invertible for M_i2) this is C_i A_i = Γ C_i for "
+            "some Γ; adding -(C_i K_i) C_i only adds a multiple of C_i, so no K_i, F_i make "
+            "λ_max(A_i^s) <= 0 (and C_i A_i = Γ C_i would make ker C_i A_i-invariant, i.e. "
+            "(A_i, C_i) unobservable, contrary to Assumption 1)."
+        )
+        if p == 1:
+            text += (
+                " For p = 1, λ_max(A^s) = ½(m·w + |m||w|) >= 0 with m = M^T, w = A^0^T m, "
+                "= 0 iff w = -c m (c >= 0); its infimum over K is 0, approached only as "
+                "C K -> +∞, never attained."
+            )
+    details = []
+    for i, st, given in bad:
+        lab = i + 1
+        A, C = model.A[i], model.C[i]
+        CA = C @ A
+        G, R = _row_space_residual(CA, C)
+        d = (
+            f"rule {lab}: C A = {np.array2string(CA, precision=4)}, best least-squares "
+            f"Γ = {np.array2string(G, precision=4)}, residual C A - Γ C = "
+            f"{np.array2string(R, precision=4)} (relative {st.residual:.3g})"
+        )
+        if given is not None:
+            d += f"; with the given F_{lab}: ||F C A (I - C^+ C)||/||F C A|| = {given:.3g}"
+        elif p != m:
+            d += f"; no F_{lab}: {st.reason}"
+        details.append(d)
+    return (
+        text
+        + " "
+        + "; ".join(details)
+        + ". design_relaxed() gives a stated deviation from Theorem 1."
+    )
+
+
+def design_theorem1(
+    model: TSModel,
+    *,
+    alpha: float = 0.5,
+    sliding_rate: float | None = None,
+    F=None,
+    tol: float = 1e-9,
+    pbh_tol: float = 1e-6,
+    margin: float = 1e-3,
+) -> Theorem1Design:
+    """``K_i``, ``F_i`` satisfying Theorem 1, by direct construction (plus an LMI if p > m).
+
+    Construction per rule, in the coordinates of :func:`theorem1_partition`:
+
+    1. ``F_i`` (m, p): rows in the left null space ``Z`` of ``C A (I - C^+ C)`` (necessary,
+       module docstring fact 2), ``F_i = (Z^T C B)^+ Z^T`` so that ``M_i B_i = I``; or the
+       given ``F`` (checked). For ``p = m`` this is ``F_i = (C_i B_i)^-1`` and requires
+       ``C_i A_i = Γ C_i``.
+    2. ``Q = F C K = (F C A + Λ F C) C^+`` with ``Λ = sliding_rate I`` gives
+       ``M A^0 = -Λ M`` exactly, hence ``A^s = -sliding_rate M^T M <= 0``.
+    3. ``A^M = Ā - K_1 H`` with ``Ā = A_11 - A_12 G C_1``, ``H = (I - C_2 G) C_1``,
+       ``G = M_2^-1 F``: for ``p = m``, ``H = 0`` and ``A^M`` is fixed (the zero dynamics);
+       otherwise ``K_1`` comes from :func:`~tsfault.design.observer_gains.design_observer_gains`
+       on ``(Ā, H)`` with decay ``alpha``. ``K_2 = M_2^-1 (Q - F C_1 K_1)``.
+    4. Numpy re-check: :func:`check_theorem1` must hold, ``||M A^0 + Λ M||`` ~ 0,
+       ``max Re eig A^M <= -alpha``, ``max Re eig A^0 < 0``.
+
+    ``alpha >= 0`` is the decay rate asked of ``A_i^M``; ``sliding_rate > 0`` (default
+    ``max(alpha, 1)``) that of ``s_i``. ``F`` (L, m, p) or (m, p) optionally fixes ``F_i``.
+
+    Raises
+    ------
+    DesignError
+        Theorem 1 is impossible (left-invariance fails for every ``F_i``, with the numbers;
+        Example 1 is such a case), ``A_i^M`` is fixed and not fast enough, or the re-check
+        fails.
+    NotApplicableError
+        The partition (25)–(26) does not exist, or ``rank(C_i B_i) < m`` (then ``M_i2`` is
+        singular for every ``F_i``; Example 2).
+    """
+    model = _model(model)
+    alpha = _nonneg("alpha", alpha)
+    rate = (
+        max(alpha, 1.0)
+        if sliding_rate is None
+        else _nonneg("sliding_rate", sliding_rate, positive=True)
+    )
+    tol = _nonneg("tol", tol, positive=True)
+    L, n, p, m = model.n_rules, model.n_states, model.n_outputs, model.n_inputs
+    name = f"design_theorem1 for {model.name or 'the model'}"
+    part = theorem1_partition(model.B)
+    if not part.exists:
+        raise NotApplicableError(f"{name}: {part.message}")
+    f_given = None if F is None else _stack("F", F, L, (m, p))
+    _require_rank_cb(model, name)
+    n1 = part.n1
+    K_all = np.zeros((L, n, p))
+    F_all = np.zeros((L, m, p))
+    certs: list[DesignResult | None] = []
+    F_pick: list[np.ndarray] = []
+    bad: list[tuple[int, _Structure, float | None]] = []
+    for i in range(L):
+        A, B, C = model.A[i], model.B[i], model.C[i]
+        st = _structure(A, B, C, tol)
+        if f_given is None:
+            if st.F is None:
+                bad.append((i, st, None))
+            F_pick.append(st.F)
+        else:
+            FCA = f_given[i] @ C @ A
+            _, R = _row_space_residual(FCA, C)
+            rel = float(np.linalg.norm(R)) / max(float(np.linalg.norm(FCA)), 1e-300)
+            if rel > tol * max(1.0, float(np.linalg.cond(C))):
+                bad.append((i, st, rel))
+            F_pick.append(f_given[i])
+    if bad:
+        raise DesignError(_impossible_message(model, bad))
+    for i in range(L):
+        lab = i + 1
+        A, C = model.A[i], model.C[i]
+        Fi = F_pick[i]
+        perm = part.perms[i]
+        Ar, Cr = A[perm][:, perm], C[:, perm]
+        C1, C2 = Cr[:, :n1], Cr[:, n1:]
+        M2 = Fi @ C2
+        if not (np.linalg.cond(M2) < 1.0 / tol):
+            raise DesignError(
+                f"{name}: M_{lab}2 = F_{lab} C_{lab}2 = {np.array2string(M2, precision=4)} is "
+                f"singular; expected invertible for (28) (M_{lab} B_{lab} must be invertible)"
+            )
+        G = np.linalg.solve(M2, Fi)  # (m, p)
+        Abar = Ar[:n1, :n1] - Ar[:n1, n1:] @ G @ C1
+        H = C1 - C2 @ (G @ C1)
+        Lam = rate * np.eye(m)
+        Q = (Fi @ C @ A + Lam @ Fi @ C) @ np.linalg.pinv(C)
+        hscale = max(1.0, float(np.linalg.norm(C1, 2)))
+        if n1 == 0 or float(np.linalg.norm(H, 2)) <= tol * hscale:
+            eigs = np.linalg.eigvals(Abar) if n1 else np.zeros(0)
+            worst = float(np.max(eigs.real)) if n1 else -math.inf
+            if worst > -alpha:
+                raise DesignError(
+                    f"{name}: A_{lab}^M = A_11 - A_12 C_2^-1 C_1 (28) is fixed (with p = m the "
+                    f"K_{lab} and F_{lab} terms cancel: it is the zero dynamics of (A_{lab}, "
+                    f"B_{lab}, C_{lab}), here also the unobservable modes) and has eigenvalues "
+                    f"{_fmt_eigs(eigs)}; expected real parts <= -alpha = {-alpha:g}"
+                    + (f": choose alpha < {-worst:.6g}" if worst < 0 else "")
+                )
+            K1 = np.zeros((n1, p))
+            certs.append(None)
+        else:
+            modes = undetectable_modes(Abar, H, threshold=-alpha - 1e-12, tol=pbh_tol)
+            if modes:
+                lam = max(modes, key=lambda t: t[0].real)[0]
+                raise DesignError(
+                    f"{name}: A_{lab}^M = Ā - K_{lab},1 H (28) has the mode λ = {lam:.6g} that "
+                    f"no K_{lab},1 moves (PBH on (Ā, H) with H = (I - C_2 M_2^-1 F) C_1); "
+                    f"expected Re λ < -alpha = {-alpha:g}"
+                )
+            cert = design_observer_gains(
+                Abar[None],
+                H[None],
+                alpha=alpha,
+                margin=margin,
+                pbh_tol=pbh_tol,
+                name=f"{name}: A_{lab}^M (28) by K_{lab},1",
+            )
+            K1 = np.asarray(cert.gains[0])
+            certs.append(cert)
+        K2 = np.linalg.solve(M2, Q - Fi @ C1 @ K1)
+        Kr = np.vstack([K1, K2])
+        Ki = np.empty_like(Kr)
+        Ki[perm] = Kr
+        K_all[i] = Ki
+        F_all[i] = Fi
+
+    # numpy re-check -------------------------------------------------------------------------
+    chk = check_theorem1(model, K_all, F_all, tol=tol)
+    inv = np.zeros(L)
+    for i in range(L):
+        M = F_all[i] @ model.C[i]
+        A0 = model.A[i] - K_all[i] @ model.C[i]
+        inv[i] = float(np.linalg.norm(M @ A0 + rate * M)) / max(
+            float(np.linalg.norm(M, 2) * np.linalg.norm(A0, 2)), 1e-300
+        )
+    am_worst = np.nan_to_num(chk.AM_max_real, nan=-math.inf)
+    ok = (
+        chk.holds
+        and bool(np.all(inv <= 1e3 * tol))
+        and bool(np.all(am_worst <= -alpha + 1e-7 * max(1.0, alpha)))
+        and bool(np.all(np.isfinite(K_all)))
+    )
+    if not ok:
+        raise DesignError(
+            f"{name}: the numpy re-check failed: {chk.message}; invariance residuals "
+            f"{np.array2string(inv, precision=3)}; max Re eig A_i^M "
+            f"{np.array2string(am_worst, precision=4)}"
+            + (f"; {'; '.join(chk.failures)}" if chk.failures else "")
+        )
+    msg = (
+        f"{name}: Theorem 1 holds in all {L} rules (numpy re-check): max Re eig A_i^0 = "
+        f"{float(np.max(chk.A0_max_real)):.4g}, max Re eig A_i^M = {float(np.max(am_worst)):.4g} "
+        f"(<= -alpha = {-alpha:g}), λ_max(A_i^s) = -{rate:g}·λ(M^T M) so max = "
+        f"{float(np.max(chk.As_max)):.2e} (0 up to rounding, forced by rank M < n)"
+    )
+    return Theorem1Design(
+        status="certified",
+        gains=_freeze(K_all),
+        F=_freeze(F_all),
+        Lambda=_freeze(np.repeat((rate * np.eye(m))[None], L, axis=0)),
+        invariance_residual=_freeze(inv),
+        AM_certificates=tuple(certs),
+        check=chk,
+        alpha=alpha,
+        sliding_rate=rate,
+        partition=part,
+        message=msg,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# the relaxed design (a deviation from Theorem 1)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class RelaxedDesign:
+    """Gains for a working RSMO that do NOT satisfy Theorem 1 (a stated deviation).
+
+    Attributes
+    ----------
+    gains : array (L, n, p)
+        ``K_i`` from the common-``P`` LMI: ``Σ h_i h_j (A_i - K_i C_j)`` quadratically stable
+        with decay ``alpha`` (replaces "``A_i^0`` Hurwitz" by a stronger, blended condition).
+    F : array (L, m, p)
+        ``F_i = (C_i B_i)^+`` (``M_i B_i = I``) unless given.
+    lmi : DesignResult
+        The certificate of :func:`~tsfault.design.observer_gains.design_observer_gains`.
+    check : Theorem1Check
+        Theorem 1 on these gains; ``check.failures`` lists what is not met (``λ_max(A^s) > 0``).
+    theorem1_holds : bool
+    alpha : float
+    deviation : str
+        What is given up, in words.
+    message : str
+    """
+
+    gains: np.ndarray
+    F: np.ndarray
+    lmi: DesignResult
+    check: Theorem1Check
+    theorem1_holds: bool
+    alpha: float
+    deviation: str
+    message: str
+
+
+def design_relaxed(
+    model: TSModel,
+    *,
+    alpha: float = 0.5,
+    F=None,
+    margin: float = 1e-3,
+    max_gain_norm: float | None = None,
+    pbh_tol: float = 1e-6,
+    tol: float = 1e-9,
+) -> RelaxedDesign:
+    """A DEVIATION from Theorem 1: quadratically stable ``A_i - K_i C_j``, Hurwitz ``A_i^M``.
+
+    * ``K_i``: :func:`~tsfault.design.observer_gains.design_observer_gains` with ``A_i`` in
+      place of ``Ā_i`` (one ``P``, decay ``alpha``, Clarabel, numpy re-check). With a common
+      ``C`` every ``A_i - K_i C_j = A_i^0`` is Hurwitz with ``Re λ <= -alpha``.
+    * ``F_i``: for ``p = m``, ``A_i^M`` does not depend on ``F_i`` or ``K_i`` (module
+      docstring fact 3: it is the zero dynamics; Example 1: -1.89), and the sign of ``F_i``
+      does not matter to (24) either (``s^T M B ν = -||s^T M B|| (...)`` for either sign); only
+      its scale matters, through ``ρ ||s|| ||M B||`` and ``Δ ∝ ||s||^(2β)``. We normalise
+      ``M_i B_i = F_i C_i B_i = I``: ``F_i = (C_i B_i)^+`` (Example 1: ``1/3``, ``1/1.95``).
+      For ``p > m`` that choice also fixes ``A_i^M``; it is checked, not optimised.
+    * What is given up: ``λ_max(A_i^s) <= 0`` (29), impossible for observable ``(A_i, C_i)``
+      with ``p = m``; reported in ``check``. Without it the reaching argument (31)–(32) needs
+      ``ρ_i`` to dominate ``||M_i A_i^0 e_i|| / ||M_i B_i||`` as well, which decays with
+      ``e_i`` (``A_i^0`` Hurwitz) but is not covered by ``ρ_i >= ||ΔF_i||``.
+
+    Raises
+    ------
+    NotApplicableError
+        ``rank(C_i B_i) < m`` (no ``F_i`` makes ``M_i B_i``, hence ``M_i2``, invertible; e.g.
+        Example 2 with ``C B = 0``), or the partition does not exist.
+    DesignError
+        An unobservable mode of ``(A_i, C_i)`` with ``Re λ >= -alpha``; the LMI fails;
+        ``A_i^M`` is not Hurwitz (for ``p = m`` the plant is non-minimum phase: no choice
+        helps).
+    """
+    model = _model(model)
+    alpha = _nonneg("alpha", alpha)
+    tol = _nonneg("tol", tol, positive=True)
+    L, p, m = model.n_rules, model.n_outputs, model.n_inputs
+    name = f"design_relaxed for {model.name or 'the model'} (deviation from Theorem 1)"
+    part = theorem1_partition(model.B)
+    if not part.exists:
+        raise NotApplicableError(f"{name}: {part.message}")
+    _require_rank_cb(model, name)
+    if F is None:
+        F_all = np.stack([np.linalg.pinv(model.C[i] @ model.B[i]) for i in range(L)])
+    else:
+        F_all = _stack("F", F, L, (m, p))
+    for i in range(L):
+        modes = undetectable_modes(model.A[i], model.C[i], threshold=-alpha - 1e-12, tol=pbh_tol)
+        if modes:
+            lam = max(modes, key=lambda t: t[0].real)[0]
+            raise DesignError(
+                f"{name}: (A_{i + 1}, C_{i + 1}) has the mode λ = {lam:.6g} that C_{i + 1} does "
+                f"not see (PBH); no K_{i + 1} moves it; expected Re λ < -alpha = {-alpha:g}"
+            )
+    lmi = design_observer_gains(
+        model.A,
+        model.C,
+        alpha=alpha,
+        margin=margin,
+        max_gain_norm=max_gain_norm,
+        pbh_tol=pbh_tol,
+        name=f"{name}: common P for A_i - K_i C_j",
+    )
+    K = np.asarray(lmi.gains)
+    chk = check_theorem1(model, K, F_all, tol=tol)
+    for r in chk.rules:
+        if r.AM_hurwitz is not True:
+            what = (
+                "for p = m it is the zero dynamics A_11 - A_12 C_2^-1 C_1 of the plant "
+                "(non-minimum phase): no K_i, F_i changes it"
+                if p == m
+                else "try another F"
+            )
+            raise DesignError(
+                f"{name}: A_{r.rule}^M (28) is not Hurwitz: eigenvalues {_fmt_eigs(r.AM_eigs)}"
+                f"{' (' + r.AM_reason + ')' if r.AM_reason else ''}; {what}"
+            )
+    if not bool(np.all(chk.A0_max_real < 0.0)):
+        raise DesignError(  # pragma: no cover - implied by the re-checked LMI
+            f"{name}: numpy re-check failed: max Re eig A_i^0 = {chk.A0_max_real}"
+        )
+    failed = list(chk.failures)
+    deviation = (
+        "deviation from Theorem 1: λ_max(A_i^s) <= 0 (29) is not required"
+        + (" and fails: " + "; ".join(failed) if failed else " (it happens to hold)")
+        + "; A_i^0 Hurwitz is replaced by quadratic stability of Σ h_i h_j (A_i - K_i C_j) "
+        f"with decay {alpha:g}"
+    )
+    msg = (
+        f"{lmi.message}; A_i^M eigenvalues "
+        + ", ".join(_fmt_eigs(r.AM_eigs) for r in chk.rules)
+        + "; λ_max(A_i^s) = "
+        + ", ".join(f"{r.As_max:.4g}" for r in chk.rules)
+    )
+    return RelaxedDesign(
+        gains=_freeze(K),
+        F=_freeze(F_all),
+        lmi=lmi,
+        check=chk,
+        theorem1_holds=chk.holds,
+        alpha=alpha,
+        deviation=deviation,
+        message=msg,
+    )
