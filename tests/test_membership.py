@@ -68,8 +68,10 @@ def partitions(draw, name="z"):
         return triangular_partition(name, draw(centres(min_size=1, max_size=4)), lo=-60, hi=60)
     lo = draw(st.floats(-20, 0))
     hi = lo + draw(st.floats(0.5, 20))
+    # sigma >= (hi - lo) / 5 keeps every Gaussian above ~4e-6 on the range (no underflow gap)
+    s_min = max(0.3, (hi - lo) / 5)
     sets = [
-        MembershipFunction.gaussian(draw(st.floats(lo, hi)), draw(st.floats(0.3, 10)))
+        MembershipFunction.gaussian(draw(st.floats(lo, hi)), draw(st.floats(s_min, s_min + 10)))
         for _ in range(draw(st.integers(1, 3)))
     ]
     if draw(st.booleans()):

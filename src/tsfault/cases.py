@@ -25,6 +25,7 @@ from tsfault.design.observer_gains import DesignResult, check_gains, design_obse
 from tsfault.errors import UnknownCaseError
 from tsfault.estimators.inverse_observer import NonlinearInverseObserver, TSInverseObserver
 from tsfault.estimators.luenberger import TSLuenbergerObserver
+from tsfault.estimators.rsmo import SlidingModeObserver
 from tsfault.inverse.linear import ts_inverse
 from tsfault.metrics import DEFAULT_WINDOW
 from tsfault.sim.signals import NoiseSpec
@@ -200,6 +201,22 @@ def _estimator(kind: str, example: int, plant, model, gains):
         return NonlinearInverseObserver(plant, model, gains, tau=tau, premise_source="state")
     if kind == "s2-ts":
         return TSInverseObserver(model, gains, tau=tau, premise_source="state")
+    if kind in S1_VARIANTS:
+        ex = _example(example)
+        v = S1_VARIANTS[kind]
+        return SlidingModeObserver(
+            plant,
+            model,
+            gains,
+            ex.SLIDING_F,
+            rho=ex.RHO,
+            eta=ex.ETA,
+            beta=ex.BETA if v["beta"] is None else v["beta"],
+            tau=ex.TAU,
+            combination=v["combination"],
+            premise_source="state",
+            name=kind,
+        )
     raise ValueError(kind)  # pragma: no cover - internal
 
 
@@ -207,19 +224,30 @@ def _estimator(kind: str, example: int, plant, model, gains):
 # the cases
 # ------------------------------------------------------------------------------------------
 
+#: Strategy 1 variants. "s1-paper": (20)-(24), (34) and Example 1's parameters as published.
+#: "s1": the working variant; its two deviations, each necessary (docs/paper-notes.md): β = 0.5
+#: instead of 10 (the proof's reaching time needs 0 < β < 1; β = 10 overflows at the first
+#: step) and one blended observer instead of the local observers (20) summed by (34).
+S1_VARIANTS = {
+    "s1-paper": {"beta": None, "combination": "local"},
+    "s1": {"beta": 0.5, "combination": "blended"},
+}
+
 _KIND_TEXT = {
     "luenberger": "T–S Luenberger observer (no fault estimate)",
     "s2": "strategy 2, nonlinear form (Remark 4)",
     "s2-ts": "strategy 2, T–S form (52)-(53)",
+    "s1-paper": "strategy 1 as published (RSMO (20)-(24), (34), β = 10)",
+    "s1": "strategy 1, working variant (β = 0.5, blended observer)",
 }
 
 
-def _ex1_setup(fault: str, kind: str, noise: bool) -> CaseSetup:
+def _ex1_setup(fault: str, kind: str, noise: bool, method: str = "rk4") -> CaseSetup:
     ex = _example(1)
     plant = ex.plant()
     model = ex.ts_model_published()
     designed = None
-    if kind == "luenberger":
+    if kind == "luenberger" or kind in S1_VARIANTS:
         gains = ex.OBSERVER_GAINS
         report = _luenberger_report(model, gains)
     else:
@@ -230,7 +258,7 @@ def _ex1_setup(fault: str, kind: str, noise: bool) -> CaseSetup:
         x0=tuple(ex.X0),
         t_final=ex.T_FINAL,
         dt=DEFAULT_DT,
-        method="rk4",
+        method=method,
         fault=ex.fault_profile(fault),
         process_noise=_noise(ex.NOISE_POWER, plant.n_states) if noise else None,
         name=f"example 1, {fault} fault",
@@ -300,13 +328,22 @@ def _load() -> None:
             example=1,
         )
         for fault, tag in (("constant", "constant"), ("time-varying", "timevarying")):
-            for kind in ("s2", "s2-ts"):
+            for kind in ("s1-paper", "s1", "s2", "s2-ts"):
                 register(
                     f"ex1-{tag}-{kind}{sfx}",
-                    f"Example 1, {fault} fault, {_KIND_TEXT[kind]}, designed gains{ntext}",
+                    f"Example 1, {fault} fault, {_KIND_TEXT[kind]}, "
+                    f"{'paper K_i, F_i' if kind.startswith('s1') else 'designed gains'}{ntext}",
                     lambda f=fault, k=kind, noise=noise: _ex1_setup(f, k, noise),
                     example=1,
                 )
+                if kind == "s1-paper" and not noise:
+                    register(
+                        f"ex1-{tag}-s1-paper-radau",
+                        f"Example 1, {fault} fault, {_KIND_TEXT[kind]}, integrated by the stiff "
+                        "Radau reference instead of fixed-step RK4",
+                        lambda f=fault: _ex1_setup(f, "s1-paper", False, "radau"),
+                        example=1,
+                    )
     for noise in (False, True):
         sfx, ntext = ("-noise", ", noise") if noise else ("", "")
         register(

@@ -193,7 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--dt", type=_positive_float, help="fixed step in seconds (default 1e-4)")
     s.add_argument("--t-final", type=_positive_float, help="horizon in seconds (default 10)")
     s.add_argument("--seed", type=int, help="seed of the noise generator")
-    s.add_argument("--method", choices=("euler", "rk4"), help="integration method")
+    s.add_argument("--method", choices=("euler", "rk4", "radau"), help="integration method")
     s.add_argument(
         "--every", type=_positive_int, default=1, help="write every N-th sample to the CSV"
     )

@@ -354,26 +354,16 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
 
 
 @numba.njit(cache=True)
-def run(
-    s0, dt, n_steps, method, stride, bound, plant, prem, ts, ctrl, fault, noise, est, filt, recon
-):
-    """Integrate from ``s0``; returns ``(S, R, status, k_fail, i_fail, s_last)``.
-
-    ``S`` (n_rec, n_s) augmented states and ``R`` (n_rec, 3m + p) recorded signals at every
-    ``stride``-th step; ``status`` 0 ok, 1 non-finite, 2 a state left ``bound`` (n_s,);
-    ``k_fail`` the step and ``i_fail`` the offending component of the augmented state;
-    ``s_last`` the augmented state at the end (at the failure: with the offending values).
-    """
+def _work(prem, ts, est, filt):
+    """Work buffers of :func:`_rhs`, allocated once per run."""
     A, B, C = ts
     L = A.shape[0]
     n = A.shape[1]
     m = B.shape[2]
     p = C.shape[1]
     order = filt[1]
-    n_s = s0.shape[0]
-    n_z = prem[2].shape[0]
-    wk = (
-        np.empty(n_z),
+    return (
+        np.empty(prem[2].shape[0]),
         np.empty(L),
         np.empty(L),
         np.empty(p),
@@ -389,6 +379,54 @@ def run(
         np.empty(m),
         np.empty(m),
     )
+
+
+@numba.njit(cache=True)
+def evaluate(t, t_step, s, plant, prem, ts, ctrl, fault, noise, est, filt, recon):
+    """One evaluation of the augmented right-hand side: ``(ds (n_s,), rec (3m + p,))``.
+
+    For integrators outside the kernel (the implicit reference of
+    :mod:`tsfault.sim.implicit`); the fixed-step loop is :func:`run`.
+    """
+    m = ts[1].shape[2]
+    p = ts[2].shape[1]
+    ds = np.zeros(s.shape[0])
+    rec = np.empty(3 * m + p)
+    _rhs(
+        t,
+        t_step,
+        s,
+        ds,
+        rec,
+        plant,
+        prem,
+        ts,
+        ctrl,
+        fault,
+        noise,
+        est,
+        filt,
+        recon,
+        _work(prem, ts, est, filt),
+    )
+    return ds, rec
+
+
+@numba.njit(cache=True)
+def run(
+    s0, dt, n_steps, method, stride, bound, plant, prem, ts, ctrl, fault, noise, est, filt, recon
+):
+    """Integrate from ``s0``; returns ``(S, R, status, k_fail, i_fail, s_last)``.
+
+    ``S`` (n_rec, n_s) augmented states and ``R`` (n_rec, 3m + p) recorded signals at every
+    ``stride``-th step; ``status`` 0 ok, 1 non-finite, 2 a state left ``bound`` (n_s,);
+    ``k_fail`` the step and ``i_fail`` the offending component of the augmented state;
+    ``s_last`` the augmented state at the end (at the failure: with the offending values).
+    """
+    m = ts[1].shape[2]
+    p = ts[2].shape[1]
+    n_s = s0.shape[0]
+    wk = _work(prem, ts, est, filt)
     n_rec = n_steps // stride + 1
     S = np.full((n_rec, n_s), np.nan)
     R = np.full((n_rec, 3 * m + p), np.nan)

@@ -24,6 +24,8 @@ from tsfault.sim.result import SimulationResult
 from tsfault.sim.signals import FaultProfile, NoiseSpec, as_profile, noise_table
 
 METHODS = {"euler": kernel.EULER, "rk4": kernel.RK4}
+#: ``"radau"``: the stiff reference integrator of :mod:`tsfault.sim.implicit` (noise-free only).
+ALL_METHODS = (*METHODS, "radau")
 
 
 @dataclass(frozen=True)
@@ -58,8 +60,8 @@ class Scenario:
             raise InvalidValueError(f"dt = {self.dt}; expected a finite value > 0")
         if not (math.isfinite(self.t_final) and self.t_final > 0):
             raise InvalidValueError(f"t_final = {self.t_final}; expected a finite value > 0")
-        if self.method not in METHODS:
-            raise InvalidValueError(f"method = {self.method!r}; expected one of {sorted(METHODS)}")
+        if self.method not in ALL_METHODS:
+            raise InvalidValueError(f"method = {self.method!r}; expected one of {ALL_METHODS}")
         if int(self.record_stride) != self.record_stride or self.record_stride < 1:
             raise InvalidValueError(f"record_stride = {self.record_stride}; expected an int >= 1")
         if not self.bound > 0:
@@ -70,15 +72,26 @@ class Scenario:
         return round(self.t_final / self.dt)
 
 
-def simulate(
-    plant: NonlinearPlant, scenario: Scenario, *, estimator=None, controller=None, xhat0=None
-) -> SimulationResult:
-    """Simulate ``plant`` under ``scenario`` with an optional ``controller`` and ``estimator``.
+@dataclass(frozen=True)
+class Prepared:
+    """A scenario compiled for the kernel: initial augmented state and the component tuples."""
 
-    The plant is ``ẋ = f(x, u + μ) + ω``, ``y = h(x) + v`` (paper (2)); the estimator sees
-    ``u`` and the measured ``y``. Returns a :class:`SimulationResult`; a run that produces a
-    non-finite number or leaves a bound returns ``status="diverged"`` instead of raising.
-    """
+    plant: NonlinearPlant
+    scenario: Scenario
+    estimator: object
+    controller: object
+    s0: np.ndarray
+    bound: np.ndarray
+    parts: tuple  # (plant, prem, ts, ctrl, fault, noise, est, filt, recon) kernel tuples
+    n_e: int
+    order: int
+    switch_times: tuple[float, ...]
+
+
+def prepare(
+    plant: NonlinearPlant, scenario: Scenario, *, estimator=None, controller=None, xhat0=None
+) -> Prepared:
+    """Validate and compile everything one run needs (see :func:`simulate`)."""
     n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
     if len(scenario.x0) != n:
         raise ShapeError(f"x0 has shape ({len(scenario.x0)},); expected ({n},)")
@@ -106,15 +119,10 @@ def simulate(
         y0 = plant.output(scenario.x0)
         s0[n + n_e :: order] = y0
     bound = np.full(s0.shape[0], float(scenario.bound))
-
-    t0 = time.perf_counter()
-    S, R, status, k_fail, i_fail, s_last = kernel.run(
-        s0,
-        scenario.dt,
-        scenario.n_steps,
-        METHODS[scenario.method],
-        int(scenario.record_stride),
-        bound,
+    switches = sorted(
+        {t for term in fault.terms for t in (term.t_on, term.t_off) if 0 < t < scenario.t_final}
+    )
+    parts = (
         plant_tuple(plant),
         prem,
         ts,
@@ -125,6 +133,38 @@ def simulate(
         filt,
         recon,
     )
+    return Prepared(
+        plant, scenario, estimator, controller, s0, bound, parts, n_e, order, tuple(switches)
+    )
+
+
+def simulate(
+    plant: NonlinearPlant, scenario: Scenario, *, estimator=None, controller=None, xhat0=None
+) -> SimulationResult:
+    """Simulate ``plant`` under ``scenario`` with an optional ``controller`` and ``estimator``.
+
+    The plant is ``ẋ = f(x, u + μ) + ω``, ``y = h(x) + v`` (paper (2)); the estimator sees
+    ``u`` and the measured ``y``. Returns a :class:`SimulationResult`; a run that produces a
+    non-finite number or leaves a bound returns ``status="diverged"`` instead of raising.
+    ``scenario.method == "radau"`` runs the stiff reference integrator instead of the kernel.
+    """
+    if scenario.method == "radau":
+        from tsfault.sim.implicit import simulate_stiff  # the reference builds on this module
+
+        return simulate_stiff(
+            plant, scenario, estimator=estimator, controller=controller, xhat0=xhat0, method="Radau"
+        )
+    prep = prepare(plant, scenario, estimator=estimator, controller=controller, xhat0=xhat0)
+    t0 = time.perf_counter()
+    S, R, status, k_fail, i_fail, s_last = kernel.run(
+        prep.s0,
+        scenario.dt,
+        scenario.n_steps,
+        METHODS[scenario.method],
+        int(scenario.record_stride),
+        prep.bound,
+        *prep.parts,
+    )
     wall = time.perf_counter() - t0
     t = np.arange(S.shape[0]) * scenario.dt * scenario.record_stride
     keep = S.shape[0]
@@ -132,21 +172,50 @@ def simulate(
     if status != kernel.STATUS_OK:
         keep = (k_fail - 1) // scenario.record_stride + 1  # rows recorded before the failure
         diverged_at = k_fail * scenario.dt
-        offending = _state_name(plant, n_e, order, i_fail)
-        if status == kernel.STATUS_NONFINITE:
-            bad = np.flatnonzero(~np.isfinite(s_last))
-            names = [_state_name(plant, n_e, order, int(i)) for i in bad[:6]]
-            more = f" and {bad.size - 6} more" if bad.size > 6 else ""
-            message = (
-                f"diverged at t = {diverged_at:.6g} s: non-finite values in "
-                f"{', '.join(names)}{more}"
-            )
-        else:
-            message = (
-                f"diverged at t = {diverged_at:.6g} s: {offending} left the bound "
-                f"|.| <= {bound[i_fail]:g}"
-            )
-    S, R, t = S[:keep], R[:keep], t[:keep]
+        offending = _state_name(plant, prep.n_e, prep.order, i_fail)
+        message = failure_message(prep, status, i_fail, s_last, diverged_at)
+    return package(
+        prep,
+        t[:keep],
+        S[:keep],
+        R[:keep],
+        status=status,
+        message=message,
+        diverged_at=diverged_at,
+        offending=offending,
+        wall=wall,
+        method=scenario.method,
+    )
+
+
+def failure_message(prep: Prepared, status: int, i_fail: int, s_last, t_fail: float) -> str:
+    """``diverged at t = …: …`` naming the offending components of the augmented state."""
+    if status == kernel.STATUS_NONFINITE:
+        bad = np.flatnonzero(~np.isfinite(s_last))
+        names = [_state_name(prep.plant, prep.n_e, prep.order, int(i)) for i in bad[:6]]
+        more = f" and {bad.size - 6} more" if bad.size > 6 else ""
+        return f"diverged at t = {t_fail:.6g} s: non-finite values in {', '.join(names)}{more}"
+    name = _state_name(prep.plant, prep.n_e, prep.order, i_fail)
+    return f"diverged at t = {t_fail:.6g} s: {name} left the bound |.| <= {prep.bound[i_fail]:g}"
+
+
+def package(
+    prep: Prepared,
+    t,
+    S,
+    R,
+    *,
+    status: int,
+    message: str,
+    diverged_at,
+    offending,
+    wall: float,
+    method: str,
+) -> SimulationResult:
+    """Wrap recorded rows (augmented states ``S``, signals ``R``) as a SimulationResult."""
+    plant, scenario, estimator = prep.plant, prep.scenario, prep.estimator
+    n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
+    n_e = prep.n_e
     return SimulationResult(
         t=t,
         x=S[:, :n],
@@ -161,13 +230,13 @@ def simulate(
         offending=offending,
         dt=scenario.dt,
         steps=scenario.n_steps,
-        method=scenario.method,
+        method=method,
         wall_time_s=wall,
         extra_states=S[:, n + n_e :],
         meta={
             "scenario": scenario.name,
             "estimator": getattr(estimator, "name", "none"),
-            "controller": getattr(controller, "name", "none"),
+            "controller": getattr(prep.controller, "name", "none"),
             "region": plant.bounds,
         },
     )

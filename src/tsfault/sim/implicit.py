@@ -1,0 +1,117 @@
+"""A stiff reference integrator for the same closed loop: scipy's Radau (or BDF, LSODA).
+
+Why: with β = 10 the switching law (24) contains ``Δ_i = η (1/2)^β ‖s_i‖^{20}``, a term whose
+time scale is nanoseconds when ``‖s_i‖`` is a few units. A fixed-step explicit method diverges
+there whatever the step; an implicit, adaptive method follows the continuous-time dynamics.
+This module integrates exactly the equations of the compiled loop (it calls the kernel's own
+right-hand side, :func:`tsfault.sim.kernel.evaluate`), so the two can be compared.
+
+Limits: noise-free scenarios only (held noise samples would force a restart every sample
+time); the integration restarts at every fault switch time, where the right-hand side jumps.
+It is slow (a Python call per evaluation): a reference, not a workhorse.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from tsfault.errors import InvalidValueError
+from tsfault.model.plant import NonlinearPlant
+from tsfault.sim import kernel
+from tsfault.sim.result import SimulationResult
+from tsfault.sim.simulate import Scenario, package, prepare
+
+STIFF_METHODS = ("Radau", "BDF", "LSODA")
+
+
+def simulate_stiff(
+    plant: NonlinearPlant,
+    scenario: Scenario,
+    *,
+    estimator=None,
+    controller=None,
+    xhat0=None,
+    method: str = "Radau",
+    rtol: float = 1e-6,
+    atol: float = 1e-8,
+    max_step: float = 1e-2,
+) -> SimulationResult:
+    """Integrate the closed loop of :func:`~tsfault.sim.simulate.simulate` with ``method``.
+
+    Outputs are sampled on the scenario's grid (``dt · record_stride``). A solver failure, a
+    non-finite value or a state beyond ``scenario.bound`` ends the run as ``diverged``.
+    """
+    if method not in STIFF_METHODS:
+        raise InvalidValueError(f"method = {method!r}; expected one of {STIFF_METHODS}")
+    if scenario.process_noise is not None or scenario.measurement_noise is not None:
+        raise InvalidValueError(
+            "the stiff reference integrator supports noise-free scenarios only; "
+            "remove process_noise and measurement_noise"
+        )
+    prep = prepare(plant, scenario, estimator=estimator, controller=controller, xhat0=xhat0)
+    parts = prep.parts
+    dt_rec = scenario.dt * scenario.record_stride
+    t_grid = np.arange(scenario.n_steps // scenario.record_stride + 1) * dt_rec
+    edges = [0.0, *prep.switch_times, scenario.t_final]
+
+    def rhs(t, s):
+        ds, _rec = kernel.evaluate(t, t, s, *parts)
+        return ds
+
+    t0 = time.perf_counter()
+    s = prep.s0.copy()
+    rows_t, rows_s = [], []
+    status, message, t_fail, offending = kernel.STATUS_OK, "", None, None
+    for a, b in itertools.pairwise(edges):
+        # samples on [a, b) (the last segment includes t_final); the right-hand side jumps at b
+        last = b >= scenario.t_final
+        sel = t_grid[
+            (t_grid >= a - 1e-12) & ((t_grid <= b + 1e-12) if last else (t_grid < b - 1e-12))
+        ]
+        sol = solve_ivp(
+            rhs,
+            (a, b),
+            s,
+            method=method,
+            rtol=rtol,
+            atol=atol,
+            max_step=max_step,
+            dense_output=True,
+        )
+        reached = float(sol.t[-1])
+        sel = sel[sel <= reached + 1e-12]
+        ys = sol.sol(sel).T if sel.size else np.zeros((0, s.shape[0]))
+        bad = ~np.isfinite(ys) | (np.abs(ys) > prep.bound[None, :])
+        if bad.any() or sol.status != 0:
+            k = int(np.argmax(bad.any(axis=1))) if bad.any() else ys.shape[0]
+            rows_t.append(sel[:k])
+            rows_s.append(ys[:k])
+            t_fail = float(sel[k]) if bad.any() else reached
+            status = kernel.STATUS_NONFINITE
+            why = sol.message if sol.status != 0 else "a state became non-finite or left the bound"
+            message = f"diverged at t = {t_fail:.6g} s: {method}: {why}"
+            break
+        rows_t.append(sel)
+        rows_s.append(ys)
+        s = sol.y[:, -1]
+    T = np.concatenate(rows_t) if rows_t else np.zeros(0)
+    S = np.vstack(rows_s) if rows_s else np.zeros((0, prep.s0.shape[0]))
+    R = np.array([kernel.evaluate(t, t, row, *parts)[1] for t, row in zip(T, S, strict=True)])
+    R = R.reshape(T.shape[0], -1) if T.size else np.zeros((0, 3 * plant.n_inputs + plant.n_outputs))
+    wall = time.perf_counter() - t0
+    return package(
+        prep,
+        T,
+        S,
+        R,
+        status=status,
+        message=message,
+        diverged_at=t_fail,
+        offending=offending,
+        wall=wall,
+        method=method.lower(),
+    )
