@@ -22,7 +22,8 @@ import numpy as np
 
 from tsfault.control.pdc import ExpressionController, PDCController
 from tsfault.design.observer_gains import DesignResult, check_gains, design_observer_gains
-from tsfault.errors import UnknownCaseError
+from tsfault.design.smo_gains import check_theorem1, design_theorem1
+from tsfault.errors import DesignError, NotApplicableError, UnknownCaseError
 from tsfault.estimators.inverse_observer import NonlinearInverseObserver, TSInverseObserver
 from tsfault.estimators.luenberger import TSLuenbergerObserver
 from tsfault.estimators.rsmo import SlidingModeObserver
@@ -187,6 +188,24 @@ def _luenberger_report(model, gains) -> Callable[[], str]:
     return report
 
 
+def _theorem1_report(model, gains, F) -> Callable[[], str]:
+    def report() -> str:
+        check = check_theorem1(model, gains, F)
+        try:
+            design_theorem1(model)
+            verdict = "a design satisfying Theorem 1 exists (design_theorem1)"
+        except (DesignError, NotApplicableError) as exc:
+            verdict = f"no gains satisfy Theorem 1 for this model: {exc}"
+        return (
+            "Theorem 1 check of the given K_i, F_i (sliding-mode observer (20)-(24)):\n"
+            + check.summary()
+            + "\n\nDesign by Theorem 1: "
+            + verdict
+        )
+
+    return report
+
+
 def _example(k: int):
     from tsfault.examples import paper_example1, paper_example2
 
@@ -247,9 +266,12 @@ def _ex1_setup(fault: str, kind: str, noise: bool, method: str = "rk4") -> CaseS
     plant = ex.plant()
     model = ex.ts_model_published()
     designed = None
-    if kind == "luenberger" or kind in S1_VARIANTS:
+    if kind == "luenberger":
         gains = ex.OBSERVER_GAINS
         report = _luenberger_report(model, gains)
+    elif kind in S1_VARIANTS:
+        gains = ex.OBSERVER_GAINS
+        report = _theorem1_report(model, gains, ex.SLIDING_F)
     else:
         designed = designed_s2_gains(1)
         gains = designed.gains
