@@ -119,25 +119,19 @@ def _cmd_design(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from tsfault.cases import all_cases
-    from tsfault.io import write_json
+    from tsfault.reproduction import reproduce
 
-    out = Path(args.out)
-    names = args.case or [c.name for c in all_cases()]
-    summary = []
-    progress = _progress(names)
-    for name in progress:
-        if hasattr(progress, "set_postfix_str"):
-            progress.set_postfix_str(name)
-        summary.append(_run_case(name, out / name, quiet=True, every=args.every))
-    write_json(summary, out / "summary.json")
-    for m in summary:
+    rep = reproduce(Path(args.out), cases=args.case, every=args.every, progress=_progress)
+    for m in rep.summary:
         status = m["status"] if not m["diverged"] else f"diverged at {m['diverged_at']:.4g} s"
         print(
-            f"{m['case']:<28} fault rmse {_fmt(m['fault_rmse']):<24} "
+            f"{m['case']:<32} fault rmse {_fmt(m['fault_rmse']):<22} "
             f"state rmse {_fmt(m['state_rmse']):<40} {status}"
         )
-    print(f"wrote {out / 'summary.json'} ({len(summary)} cases)")
+    print()
+    for c in rep.claims:
+        print(f"[{c.verdict}] {c.source}: {c.claim}")
+    print(f"\nwrote {rep.out / 'summary.json'} ({len(rep.summary)} cases) and {rep.report}")
     return 0
 
 
@@ -169,6 +163,7 @@ def _float_list(text: str) -> list[float]:
 
 
 def _progress(items):
+    """A progress bar on a terminal; the plain iterable otherwise (quiet in CI and pipes)."""
     if not sys.stderr.isatty():
         return items
     from tqdm import tqdm

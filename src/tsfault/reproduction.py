@@ -1,0 +1,158 @@
+"""``tsfault reproduce``: every paper case, its files and figures, the claims and the report."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import platform
+import textwrap
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from tsfault import __version__
+from tsfault.cases import all_cases, build_case, get_case
+from tsfault.claims import evaluate_claims
+from tsfault.io import write_json, write_trajectory
+from tsfault.metrics import summarise
+from tsfault.plotting import plot_fault_estimate, plot_state_errors, plot_states
+from tsfault.report import Claim, write_report
+from tsfault.sim.simulate import simulate
+
+UNITS = {
+    1: {"labels": ["x1", "x2"], "units": ["", ""], "fault": ""},
+    2: {
+        "labels": ["q1", "q2", "q1'", "q2'"],
+        "units": ["rad", "rad", "rad/s", "rad/s"],
+        "fault": "N·m",
+    },
+}
+
+
+@dataclass(frozen=True)
+class Reproduction:
+    """What ``reproduce`` wrote: the metrics per case, the claims and the report's path."""
+
+    summary: list[dict[str, Any]]
+    claims: list[Claim]
+    report: Path
+    out: Path
+
+
+def paper_notes() -> str:
+    """The text of docs/paper-notes.md as shipped with the package."""
+    return resources.files("tsfault").joinpath("data/paper-notes.md").read_text()
+
+
+def run_one(name: str, out: Path, *, every: int = 10, figures: bool = True) -> tuple[dict, list]:
+    """Run case ``name``; write metrics.json, trajectory.csv and its figures into ``out``."""
+    case = get_case(name)
+    setup = build_case(name)
+    result = simulate(
+        setup.plant,
+        setup.scenario,
+        estimator=setup.estimator,
+        controller=setup.controller,
+        xhat0=setup.xhat0,
+    )
+    metrics = summarise(
+        result,
+        case=name,
+        window=setup.eval_window,
+        extra={
+            "seed": setup.scenario.seed,
+            "noise_power": getattr(setup.scenario.process_noise, "power", 0.0),
+            "tau": getattr(setup.estimator, "tau", None),
+            "description": case.description,
+            **setup.notes,
+        },
+    )
+    write_json(metrics, out / "metrics.json")
+    write_trajectory(result, out / "trajectory.csv", every=every)
+    figs: list[tuple[Path, str]] = []
+    if figures:
+        u = UNITS[case.example]
+        title = name + "\n" + textwrap.fill(case.description, 95)
+        if case.example == 1:
+            figs.append(
+                (
+                    plot_fault_estimate(
+                        result, out / "fault.png", title=title, fault_unit=u["fault"]
+                    ),
+                    "fault and its estimate (cf. Figs. 3, 4, top)",
+                )
+            )
+            figs.append(
+                (
+                    plot_state_errors(
+                        result,
+                        out / "state_errors.png",
+                        title=title,
+                        state_labels=u["labels"],
+                        units=u["units"],
+                    ),
+                    "state estimation errors (cf. Figs. 3, 4, bottom)",
+                )
+            )
+        else:
+            figs.append(
+                (
+                    plot_states(
+                        result,
+                        out / "states.png",
+                        title=title,
+                        state_labels=u["labels"],
+                        units=u["units"],
+                    ),
+                    "actual (solid) and estimated (dotted) states (cf. Fig. 6)",
+                )
+            )
+            figs.append(
+                (
+                    plot_fault_estimate(
+                        result, out / "fault.png", title=title, fault_unit=u["fault"]
+                    ),
+                    "faults and their estimates (cf. Fig. 7)",
+                )
+            )
+    return metrics, figs
+
+
+def reproduce(
+    out: Path,
+    *,
+    cases: Sequence[str] | None = None,
+    every: int = 10,
+    progress: Iterable | None = None,
+) -> Reproduction:
+    """Run ``cases`` (default: all), then write summary.json and report.html into ``out``."""
+    out = Path(out)
+    names = list(cases) if cases else [c.name for c in all_cases()]
+    for name in names:
+        get_case(name)  # fail fast on an unknown name, before any work
+    summary, figures = [], {}
+    for name in progress(names) if progress else names:
+        metrics, figs = run_one(name, out / name, every=every)
+        summary.append(metrics)
+        figures[name] = figs
+    write_json(summary, out / "summary.json")
+    claims = evaluate_claims({m["case"]: m for m in summary})
+    report = write_report(
+        out / "report.html",
+        title="tsfault: the paper reproduced and checked",
+        summary=summary,
+        figures=figures,
+        claims=claims,
+        notes_markdown=paper_notes(),
+        meta={
+            "tsfault": __version__,
+            "date": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+            "python": platform.python_version(),
+            "cases": len(summary),
+            "integration": "fixed-step RK4, dt = 1e-4 s, unless a case says otherwise",
+            "evaluation window": "[4, 10] s",
+            "trajectory.csv": f"every {every}-th sample",
+        },
+    )
+    return Reproduction(summary, claims, report, out)
