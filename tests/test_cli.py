@@ -79,3 +79,24 @@ def test_reproduce_selected_cases(tmp_path):
     for m in summary:
         assert FIELDS <= set(m)
         assert (tmp_path / m["case"] / "trajectory.csv").exists()
+
+
+def test_sweep_prints_the_grid_and_writes_json(tmp_path, capsys):
+    code = main(
+        [
+            "sweep",
+            "ex1-constant-s2",
+            "--noise-power",
+            "0",
+            "--tau",
+            "0.002,0.02",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    assert code == 0
+    rows = json.loads((tmp_path / "sweep.json").read_text())
+    assert [r["tau"] for r in rows] == [0.002, 0.02]
+    # noise-free, a longer filter time constant lags the derivative more: larger error
+    assert rows[0]["fault_rmse"][0] < rows[1]["fault_rmse"][0]
+    assert "noise power" in capsys.readouterr().out

@@ -34,34 +34,14 @@ def _run_case(
     tau=None,
 ) -> dict:
     from tsfault.cases import build_case
-    from tsfault.io import write_json, write_trajectory
-    from tsfault.metrics import summarise
-    from tsfault.sim.simulate import simulate
+    from tsfault.runner import run_setup, write_run
 
     setup = build_case(
         name, dt=dt, t_final=t_final, seed=seed, method=method, noise_power=noise_power, tau=tau
     )
-    result = simulate(
-        setup.plant,
-        setup.scenario,
-        estimator=setup.estimator,
-        controller=setup.controller,
-        xhat0=setup.xhat0,
-    )
-    metrics = summarise(
-        result,
-        case=name,
-        window=setup.eval_window,
-        extra={
-            "seed": setup.scenario.seed,
-            "noise_power": getattr(setup.scenario.process_noise, "power", 0.0),
-            "tau": getattr(setup.estimator, "tau", None),
-            **setup.notes,
-        },
-    )
+    result, metrics = run_setup(setup, case=name)
     if out is not None:
-        write_json(metrics, out / "metrics.json")
-        write_trajectory(result, out / "trajectory.csv", every=every)
+        write_run(result, metrics, out, every=every)
     if not quiet:
         _print_metrics(metrics)
         if out is not None:

@@ -14,11 +14,10 @@ from typing import Any
 from tsfault import __version__
 from tsfault.cases import all_cases, build_case, get_case
 from tsfault.claims import evaluate_claims
-from tsfault.io import write_json, write_trajectory
-from tsfault.metrics import summarise
+from tsfault.io import write_json
 from tsfault.plotting import plot_fault_estimate, plot_state_errors, plot_states
 from tsfault.report import Claim, write_report
-from tsfault.sim.simulate import simulate
+from tsfault.runner import run_setup, write_run
 
 UNITS = {
     1: {"labels": ["x1", "x2"], "units": ["", ""], "fault": ""},
@@ -48,28 +47,10 @@ def paper_notes() -> str:
 def run_one(name: str, out: Path, *, every: int = 10, figures: bool = True) -> tuple[dict, list]:
     """Run case ``name``; write metrics.json, trajectory.csv and its figures into ``out``."""
     case = get_case(name)
-    setup = build_case(name)
-    result = simulate(
-        setup.plant,
-        setup.scenario,
-        estimator=setup.estimator,
-        controller=setup.controller,
-        xhat0=setup.xhat0,
+    result, metrics = run_setup(
+        build_case(name), case=name, extra={"description": case.description}
     )
-    metrics = summarise(
-        result,
-        case=name,
-        window=setup.eval_window,
-        extra={
-            "seed": setup.scenario.seed,
-            "noise_power": getattr(setup.scenario.process_noise, "power", 0.0),
-            "tau": getattr(setup.estimator, "tau", None),
-            "description": case.description,
-            **setup.notes,
-        },
-    )
-    write_json(metrics, out / "metrics.json")
-    write_trajectory(result, out / "trajectory.csv", every=every)
+    write_run(result, metrics, out, every=every)
     figs: list[tuple[Path, str]] = []
     if figures:
         u = UNITS[case.example]

@@ -13,8 +13,7 @@ from typing import Any
 import numpy as np
 
 from tsfault.cases import build_case
-from tsfault.metrics import summarise
-from tsfault.sim.simulate import simulate
+from tsfault.runner import run_setup
 
 
 def noise_tau_grid(
@@ -30,21 +29,7 @@ def noise_tau_grid(
         for tau in taus:
             for seed in seeds:
                 setup = build_case(case, noise_power=power, tau=tau, seed=seed)
-                result = simulate(
-                    setup.plant,
-                    setup.scenario,
-                    estimator=setup.estimator,
-                    controller=setup.controller,
-                    xhat0=setup.xhat0,
-                )
-                rows.append(
-                    summarise(
-                        result,
-                        case=case,
-                        window=setup.eval_window,
-                        extra={"noise_power": power, "tau": tau, "seed": seed},
-                    )
-                )
+                rows.append(run_setup(setup, case=case)[1])
     return rows
 
 
