@@ -149,3 +149,10 @@ def test_leaving_the_declared_region_is_measured_not_fatal():
     m = summarise(r, case="drift", window=(0.0, 3.0))
     assert abs(m["region_exit_t"] - 1.0) < 2e-3
     assert abs(m["outside_region_s"] - 2.0) < 5e-3
+
+
+def test_division_by_zero_in_the_plant_is_divergence_not_an_exception():
+    # x' = -1/x from x = 0.1 reaches x = 0 at t = 0.005: IEEE inf, reported as diverged
+    pole = NonlinearPlant("pole", (x1,), (u,), (-1 / x1 + 0 * u,), (x1,))
+    r = simulate(pole, Scenario(x0=(0.1,), t_final=0.1, dt=1e-3, method="euler"))
+    assert r.diverged

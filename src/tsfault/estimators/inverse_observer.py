@@ -17,24 +17,15 @@ The gains ``K_i`` are those of (56): ``Σ_i Σ_j h_i h_j (Ā_i − K_i C_j)`` st
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from tsfault.errors import InvalidValueError
-from tsfault.estimators.luenberger import PremiseSource, check_premise_source, gain_stack
+from tsfault.estimators.luenberger import PremiseSource, init_observer
 from tsfault.inverse.linear import TSInverse, ts_inverse
 from tsfault.inverse.nonlinear import NonlinearInverse, nonlinear_inverse
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.ts_model import TSModel
-
-
-def check_tau(tau: float) -> float:
-    tau = float(tau)
-    if not (math.isfinite(tau) and tau > 0):
-        raise InvalidValueError(f"filter time constant tau = {tau}; expected a finite value > 0")
-    return tau
 
 
 @dataclass(frozen=True)
@@ -49,16 +40,9 @@ class TSInverseObserver:
     name: str = "s2"
 
     def __post_init__(self) -> None:
-        m = self.model
-        object.__setattr__(
-            self,
-            "gains",
-            gain_stack("observer gains K", self.gains, m.n_rules, m.n_states, m.n_outputs),
-        )
-        object.__setattr__(self, "tau", check_tau(self.tau))
+        init_observer(self, with_tau=True)
         if self.inverse is None:
-            object.__setattr__(self, "inverse", ts_inverse(m))
-        check_premise_source(self.premise_source)
+            object.__setattr__(self, "inverse", ts_inverse(self.model))
 
     @property
     def order(self) -> int:
@@ -82,16 +66,9 @@ class NonlinearInverseObserver:
     name: str = "s2-nonlinear"
 
     def __post_init__(self) -> None:
-        m = self.model
-        object.__setattr__(
-            self,
-            "gains",
-            gain_stack("observer gains K", self.gains, m.n_rules, m.n_states, m.n_outputs),
-        )
-        object.__setattr__(self, "tau", check_tau(self.tau))
+        init_observer(self, with_tau=True)
         if self.inverse is None:
             object.__setattr__(self, "inverse", nonlinear_inverse(self.plant))
-        check_premise_source(self.premise_source)
 
     @property
     def order(self) -> int:

@@ -6,6 +6,7 @@ its fault term ``B_i μ̂``, and the blended form of the local observers (20)–
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -36,6 +37,24 @@ def check_premise_source(source: str) -> None:
         raise InvalidValueError(f"premise_source = {source!r}; expected 'state' or 'estimate'")
 
 
+def positive(name: str, value: float) -> float:
+    """``value`` as a float, or InvalidValueError unless it is finite and > 0."""
+    v = float(value)
+    if not (math.isfinite(v) and v > 0):
+        raise InvalidValueError(f"{name} = {value!r}; expected a finite value > 0")
+    return v
+
+
+def init_observer(obs, *, with_tau: bool = False) -> None:
+    """Shared checks of the observers' frozen fields: gains (L, n, p), premise source, τ."""
+    m = obs.model
+    gains = gain_stack("observer gains K", obs.gains, m.n_rules, m.n_states, m.n_outputs)
+    object.__setattr__(obs, "gains", gains)
+    check_premise_source(obs.premise_source)
+    if with_tau:
+        object.__setattr__(obs, "tau", positive("filter time constant tau", obs.tau))
+
+
 @dataclass(frozen=True)
 class TSLuenbergerObserver:
     """T–S observer with gains ``K_i`` of shape (L, n, p).
@@ -50,13 +69,7 @@ class TSLuenbergerObserver:
     name: str = "luenberger"
 
     def __post_init__(self) -> None:
-        m = self.model
-        object.__setattr__(
-            self,
-            "gains",
-            gain_stack("observer gains K", self.gains, m.n_rules, m.n_states, m.n_outputs),
-        )
-        check_premise_source(self.premise_source)
+        init_observer(self)
 
     def rhs(self, xhat, u, y, h) -> np.ndarray:
         """Reference (numpy) evaluation of ``x̂'`` for one set of weights ``h`` (L,)."""

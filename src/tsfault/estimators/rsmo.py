@@ -28,18 +28,10 @@ from typing import Literal
 import numpy as np
 
 from tsfault.errors import InvalidValueError, ShapeError
-from tsfault.estimators.inverse_observer import check_tau
-from tsfault.estimators.luenberger import PremiseSource, check_premise_source, gain_stack
+from tsfault.estimators.luenberger import PremiseSource, init_observer, positive
 from tsfault.inverse.nonlinear import NonlinearInverse, nonlinear_inverse, rank_CB
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.ts_model import TSModel
-
-
-def _positive(name: str, value: float) -> float:
-    v = float(value)
-    if not (math.isfinite(v) and v > 0):
-        raise InvalidValueError(f"{name} = {value!r}; expected a finite value > 0")
-    return v
 
 
 @dataclass(frozen=True)
@@ -67,9 +59,9 @@ class SlidingModeObserver:
 
     def __post_init__(self) -> None:
         m = self.model
-        L, n, p = m.n_rules, m.n_states, m.n_outputs
+        L, p = m.n_rules, m.n_outputs
         rank_CB(m, require=True)
-        object.__setattr__(self, "gains", gain_stack("observer gains K", self.gains, L, n, p))
+        init_observer(self, with_tau=True)
         F = np.asarray(self.sliding, dtype=float)
         if F.ndim <= 1 and p == 1:
             F = np.broadcast_to(F.reshape(-1), (L,)).reshape(L, 1, 1)
@@ -87,8 +79,7 @@ class SlidingModeObserver:
         if not (math.isfinite(eta) and 0.0 <= eta < 1.0):  # (24): 0 < eta < 1; 0 switches Δ off
             raise InvalidValueError(f"eta = {self.eta!r}; expected a value in [0, 1)")
         object.__setattr__(self, "eta", eta)
-        object.__setattr__(self, "beta", _positive("beta", self.beta))
-        object.__setattr__(self, "tau", check_tau(self.tau))
+        object.__setattr__(self, "beta", positive("beta", self.beta))
         layer = float(self.boundary_layer)
         if not (math.isfinite(layer) and layer >= 0):
             raise InvalidValueError(f"boundary_layer = {layer!r}; expected a finite value >= 0")
@@ -99,7 +90,6 @@ class SlidingModeObserver:
             )
         if self.inverse is None:
             object.__setattr__(self, "inverse", nonlinear_inverse(self.plant))
-        check_premise_source(self.premise_source)
 
     @property
     def order(self) -> int:

@@ -24,12 +24,12 @@ from __future__ import annotations
 import math
 import types
 from collections.abc import Mapping
-from typing import Any
 
 import numpy as np
 import sympy as sp
 
 from tsfault.errors import UnknownCaseError
+from tsfault.examples._common import frozen
 from tsfault.model.local import local_approximation
 from tsfault.model.membership import FuzzyPartition, MembershipFunction, Premise
 from tsfault.model.plant import NonlinearPlant
@@ -58,20 +58,14 @@ __all__ = [
 ]
 
 
-def _frozen(values: Any) -> np.ndarray:
-    arr = np.array(values, dtype=np.float64)
-    arr.setflags(write=False)
-    return arr
-
-
 x1, x2, u = sp.symbols("x1 x2 u")
 
 #: PDC state-feedback gains K_i of Chang and Yeh (2006), ``u = sum h_i K_i x_hat``; (L, m, n).
-PDC_GAINS = _frozen([[[-3.8753, -5.2832]], [[12.1769, -11.7884]]])
+PDC_GAINS = frozen([[[-3.8753, -5.2832]], [[12.1769, -11.7884]]])
 #: Observer gains K_1 = K_2 = (0.340, 0.0854)^T "by Theorem 1"; shape (L, n, p) = (2, 2, 1).
-OBSERVER_GAINS = _frozen([[[0.340], [0.0854]], [[0.340], [0.0854]]])
+OBSERVER_GAINS = frozen([[[0.340], [0.0854]], [[0.340], [0.0854]]])
 #: Sliding-surface matrices F_i of (35), ``s_i = F_i C_i e_i``; shape (L, 1, p) = (2, 1, 1).
-SLIDING_F = _frozen([[[3.31]], [[4.46]]])
+SLIDING_F = frozen([[[3.31]], [[4.46]]])
 #: Exponent beta of Delta_i in (24). Note: the reaching-time argument needs 0 < beta < 1.
 BETA = 10.0
 #: eta of (24), 0 < eta < 1.
@@ -83,9 +77,9 @@ TAU = 0.005
 #: "Band-limited white noise with power 0.001" (Simulink block power; sample time not given).
 NOISE_POWER = 0.001
 #: Initial plant state [x1(0), x2(0)].
-X0 = _frozen([0.1, 0.5])
+X0 = frozen([0.1, 0.5])
 #: Initial observer state: NOT given by the paper; our choice (docs/paper-notes.md).
-XHAT0 = _frozen([0.0, 0.0])
+XHAT0 = frozen([0.0, 0.0])
 #: Final time of the simulations [s].
 T_FINAL = 10.0
 

@@ -23,13 +23,13 @@ from __future__ import annotations
 import math
 import types
 from collections.abc import Mapping
-from typing import Any
 
 import numpy as np
 import sympy as sp
 
 from tsfault.control.backstepping import backstepping_tracking_law
 from tsfault.errors import InvalidValueError, UnknownCaseError
+from tsfault.examples._common import frozen
 from tsfault.model.local import LinearisationInfo, jacobian_linearisation
 from tsfault.model.membership import Premise, triangular_partition
 from tsfault.model.plant import NonlinearPlant
@@ -62,12 +62,6 @@ __all__ = [
 ]
 
 
-def _frozen(values: Any) -> np.ndarray:
-    arr = np.array(values, dtype=np.float64)
-    arr.setflags(write=False)
-    return arr
-
-
 x1, x2, x3, x4 = sp.symbols("x1 x2 x3 x4")
 tau1, tau2 = sp.symbols("tau1 tau2")
 m1, m2, l1, l2, g = sp.symbols("m1 m2 l1 l2 g")
@@ -79,9 +73,9 @@ PARAMS: Mapping[str, float] = types.MappingProxyType(
     {"m1": 1.0, "m2": 1.0, "l1": 1.0, "l2": 1.0, "g": 9.8}
 )
 #: Initial plant state x(0) = [1, 1, 0, 0].
-X0 = _frozen([1.0, 1.0, 0.0, 0.0])
+X0 = frozen([1.0, 1.0, 0.0, 0.0])
 #: Initial observer state x_hat(0) = [0, 0, 0, 0].
-XHAT0 = _frozen([0.0, 0.0, 0.0, 0.0])
+XHAT0 = frozen([0.0, 0.0, 0.0, 0.0])
 #: "Band-limited white noise with power 0.001".
 NOISE_POWER = 0.001
 #: Final time [s].
@@ -91,7 +85,7 @@ REFERENCE = (sp.sin(T / 2), sp.sin(T / 2))
 
 #: Rule centres (q1, q2) in rule order (first premise slowest), shape (9, 2).
 _C = (-math.pi / 2, 0.0, math.pi / 2)
-RULE_CENTRES = _frozen([[a, b] for a in _C for b in _C])
+RULE_CENTRES = frozen([[a, b] for a in _C for b in _C])
 
 #: Fault scenarios: name -> the actuator faults ``mu(t)``.
 #: "paper": mu1 = 50 sin(2 (t - 3)), mu2 = 50 (1 - exp(-4 (t - 3))), both for t >= 3, zero before.
@@ -360,7 +354,7 @@ def published_a(*, a9_row3: str = "symmetry") -> np.ndarray:
 
 
 #: Observer gains L_1 .. L_9 of the Appendix ("by Theorem 3"), readable; shape (9, 4, 2).
-PAPER_OBSERVER_GAINS = _frozen(
+PAPER_OBSERVER_GAINS = frozen(
     [
         [
             [4.5110e2, -4.4693e1],

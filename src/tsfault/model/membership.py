@@ -1,6 +1,6 @@
 """Membership functions, fuzzy partitions and rule weights of a T–S model, paper (7)–(8).
 
-The numbers are computed in one place only: the ``@numba.njit(cache=True)`` functions
+The numbers are computed in one place only: the ``@numba.njit(cache=True, error_model="numpy")`` functions
 :func:`mf_value` and :func:`rule_weights_into`. The Python classes below call them, and so can a
 compiled time loop (it takes the arrays of :meth:`Premise.arrays`). There is no second
 implementation of the same formula.
@@ -61,7 +61,7 @@ COVERAGE_SAMPLES = 2001
 # --------------------------------------------------------------------------------------------
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _mf_eval(kind, a, b, c, d, z):  # pragma: no cover - compiled
     """Membership grade of ``z`` for one function given by its kind code and four parameters."""
     if kind == TRAPEZOID:
@@ -87,7 +87,7 @@ def _mf_eval(kind, a, b, c, d, z):  # pragma: no cover - compiled
     raise ValueError("unknown membership kind code (expected 0, 1 or 2)")
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def mf_value(kind, par, z):  # pragma: no cover - compiled
     """Membership grade ``M(z)`` in ``[0, 1]``, paper (7).
 
@@ -103,14 +103,14 @@ def mf_value(kind, par, z):  # pragma: no cover - compiled
     return _mf_eval(kind, par[0], par[1], par[2], par[3], z)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _mf_values_into(kind, par, z, out):  # pragma: no cover - compiled
     """``out[k] = mf_value(kind, par, z[k])`` for 1-D ``z`` and ``out`` of equal length."""
     for k in range(z.shape[0]):
         out[k] = mf_value(kind, par, z[k])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def rule_weights_into(z, lo, hi, mf_kind, mf_par, rule_sets, nu_work, h_out):  # pragma: no cover
     """Normalised rule weights ``h_i(z)``, paper (7); allocates nothing.
 
@@ -172,7 +172,7 @@ def rule_weights_into(z, lo, hi, mf_kind, mf_par, rule_sets, nu_work, h_out):  #
             h_out[i] = 1.0 / n_rules
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _rule_weights_rows(z, lo, hi, mf_kind, mf_par, rule_sets, h_out):  # pragma: no cover
     """:func:`rule_weights_into` for each row of ``z`` (n_t, q) into ``h_out`` (n_t, L)."""
     nu_work = np.empty(rule_sets.shape[0])

@@ -55,7 +55,7 @@ SUPPORTED_FUNCTIONS = (
 )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def tape_run(code, regs, out_idx, out):
     """Run a tape: ``regs`` (n_regs,) holds inputs and constants; writes ``out`` (n_out,)."""
     for k in range(code.shape[0]):

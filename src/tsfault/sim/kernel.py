@@ -56,18 +56,31 @@ EULER, RK4 = 0, 1
 STATUS_OK, STATUS_NONFINITE, STATUS_BOUND = 0, 1, 2
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
+def _put(dst, off, src):
+    """``dst[off : off + len(src)] = src`` as a loop (no array views in the hot path)."""
+    for k in range(src.shape[0]):
+        dst[off + k] = src[k]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _fill(dst, value):
+    for k in range(dst.shape[0]):
+        dst[k] = value
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _weights(xsrc, prem, z, nu, h):
     p_code, p_regs, p_out, lo, hi, mf_kind, mf_par, rule_sets, _ = prem
-    p_regs[: xsrc.shape[0]] = xsrc
+    _put(p_regs, 0, xsrc)
     tape_run(p_code, p_regs, p_out, z)
     rule_weights_into(z, lo, hi, mf_kind, mf_par, rule_sets, nu, h)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _fault(t, t_step, fault, mu):
     kinds, chans, par = fault
-    mu[:] = 0.0
+    _fill(mu, 0.0)
     for k in range(kinds.shape[0]):
         if par[k, 1] <= t_step + 1e-12 and t_step < par[k, 2] - 1e-12:
             amp = par[k, 0]
@@ -84,7 +97,7 @@ def _fault(t, t_step, fault, mu):
             mu[chans[k]] += v
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _held(table, dt_s, t_step):
     if table.shape[0] == 1:
         return 0
@@ -92,7 +105,7 @@ def _held(table, dt_s, t_step):
     return min(max(k, 0), table.shape[0] - 1)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _rsmo(h, y, u, xh, dxh, A, B, C, K, F, rho, eta, beta, layer, blended, ey, sv, gv, nuv):
     """Sliding-mode observers with the switching law (24).
 
@@ -174,7 +187,7 @@ def _rsmo(h, y, u, xh, dxh, A, B, C, K, F, rho, eta, beta, layer, blended, ey, s
                 dxh[o + r] = acc
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, recon, wk):
     """Derivative ``ds`` of the augmented state; fills ``rec = [u, y, μ, μ̂]``."""
     f_code, f_regs, f_out, h_code, h_regs, h_out = plant
@@ -194,17 +207,18 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
     # xe: the state estimate x_hat fed to premise, controller and inverse; for the sliding-mode
     # observer it is the sum of the local estimates (34)
     if e_kind == 0:
-        xe[:] = x
+        _put(xe, 0, x)
     elif e_kind == 3:  # local observers: x_hat = sum_i x_hat_i (34)
-        xe[:] = 0.0
+        _fill(xe, 0.0)
         for i in range(L):
             for b in range(n):
                 xe[b] += xh[i * n + b]
     else:
-        xe[:] = xh[:n]
+        for b in range(n):
+            xe[b] = xh[b]
 
     # measured output y = h(x) + v(t)
-    h_regs[:n] = x
+    _put(h_regs, 0, x)
     tape_run(h_code, h_regs, h_out, y)
     iv = _held(V, dt_v, t_step)
     for j in range(p):
@@ -219,9 +233,9 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
     # controller
     xfb = x if feedback == 1 else xe
     if c_kind == 0:
-        u[:] = 0.0
+        _fill(u, 0.0)
     elif c_kind == 1:
-        u[:] = 0.0
+        _fill(u, 0.0)
         for i in range(L):
             if h[i] > 0.0:
                 for a in range(m):
@@ -230,7 +244,7 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
                         acc += Kc[i, a, b] * xfb[b]
                     u[a] += h[i] * acc
     else:
-        c_regs[:n] = xfb
+        _put(c_regs, 0, xfb)
         c_regs[n] = t
         tape_run(c_code, c_regs, c_out, u)
 
@@ -246,10 +260,10 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
             ds[off + j * order + k] = d[k + 1, j]
 
     # fault reconstruction
-    muhat[:] = math.nan
+    _fill(muhat, math.nan)
     if r_kind == 1:
         # (53): mu_hat = sum_i h_i Dinv_i (y_e^(r) - Gamma_i x_hat) - u
-        muhat[:] = 0.0
+        _fill(muhat, 0.0)
         for i in range(L):
             if h[i] > 0.0:
                 for jj in range(p):
@@ -266,7 +280,7 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
             muhat[a] -= u[a]
     elif r_kind == 2:
         # (40)/(46): u + mu = g^{-1}(x_hat, y, y_e', ..., y_e^(a))
-        r_regs[:n] = xe
+        _put(r_regs, 0, xe)
         for k in range(order + 1):
             for j in range(p):
                 r_regs[n + k * p + j] = d[k, j]
@@ -300,11 +314,13 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
             ds[n + r] = acc
     elif e_kind == 2:
         # Remark 4: x_hat' = f(x_hat, u + mu_hat) - sum_i h_i K_i (y_hat - y), y_hat = h(x_hat)
-        h_regs[:n] = xh
+        for b in range(n):
+            h_regs[b] = xh[b]
         tape_run(h_code, h_regs, h_out, yhat)
         for jj in range(p):
             yhat[jj] -= y[jj]
-        f_regs[:n] = xh
+        for b in range(n):
+            f_regs[b] = xh[b]
         for a in range(m):
             f_regs[n + a] = u[a] + (muhat[a] if use_muhat else 0.0)
         tape_run(f_code, f_regs, f_out, fx)
@@ -339,7 +355,7 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
         )
 
     # plant (2): x' = f(x, u + mu) + w(t)
-    f_regs[:n] = x
+    _put(f_regs, 0, x)
     for a in range(m):
         f_regs[n + a] = u[a] + mu[a]
     tape_run(f_code, f_regs, f_out, fx)
@@ -347,13 +363,13 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
     for r in range(n):
         ds[r] = fx[r] + W[iw, r]
 
-    rec[:m] = u
-    rec[m : m + p] = y
-    rec[m + p : 2 * m + p] = mu
-    rec[2 * m + p : 3 * m + p] = muhat
+    _put(rec, 0, u)
+    _put(rec, m, y)
+    _put(rec, m + p, mu)
+    _put(rec, 2 * m + p, muhat)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _work(prem, ts, est, filt):
     """Work buffers of :func:`_rhs`, allocated once per run."""
     A, B, C = ts
@@ -381,7 +397,7 @@ def _work(prem, ts, est, filt):
     )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def evaluate(t, t_step, s, plant, prem, ts, ctrl, fault, noise, est, filt, recon):
     """One evaluation of the augmented right-hand side: ``(ds (n_s,), rec (3m + p,))``.
 
@@ -412,7 +428,7 @@ def evaluate(t, t_step, s, plant, prem, ts, ctrl, fault, noise, est, filt, recon
     return ds, rec
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def run(
     s0, dt, n_steps, method, stride, bound, plant, prem, ts, ctrl, fault, noise, est, filt, recon
 ):
