@@ -152,7 +152,7 @@ def test_leaving_the_declared_region_is_measured_not_fatal():
 
 
 def test_division_by_zero_in_the_plant_is_divergence_not_an_exception():
-    # x' = -1/x from x = 0.1 reaches x = 0 at t = 0.005: IEEE inf, reported as diverged
-    pole = NonlinearPlant("pole", (x1,), (u,), (-1 / x1 + 0 * u,), (x1,))
-    r = simulate(pole, Scenario(x0=(0.1,), t_final=0.1, dt=1e-3, method="euler"))
-    assert r.diverged
+    # x' = 1/x at x = 0: 1/0 is IEEE inf in the compiled loop, reported as diverged
+    pole = NonlinearPlant("pole", (x1,), (u,), (1 / x1 + 0 * u,), (x1,))
+    r = simulate(pole, Scenario(x0=(0.0,), t_final=0.1, dt=1e-3, method="euler"))
+    assert r.diverged and r.diverged_at == pytest.approx(1e-3)
