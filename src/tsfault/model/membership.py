@@ -1,6 +1,6 @@
 """Membership functions, fuzzy partitions and rule weights of a T–S model, paper (7)–(8).
 
-The numbers are computed in one place only: the ``@numba.njit(cache=True, error_model="numpy")`` functions
+The numbers are computed in one place only: the compiled (``numba.njit``) functions
 :func:`mf_value` and :func:`rule_weights_into`. The Python classes below call them, and so can a
 compiled time loop (it takes the arrays of :meth:`Premise.arrays`). There is no second
 implementation of the same formula.

@@ -447,71 +447,57 @@ def run(
     S = np.full((n_rec, n_s), np.nan)
     R = np.full((n_rec, 3 * m + p), np.nan)
     s = s0.copy()
-    k1 = np.empty(n_s)
-    k2 = np.empty(n_s)
-    k3 = np.empty(n_s)
-    k4 = np.empty(n_s)
+    # one call site of _rhs for every stage keeps the compiled code (and compile time) small
+    n_stages = 1 if method == EULER else 4
+    K = np.empty((4, n_s))
     st = np.empty(n_s)
     rec = np.empty(3 * m + p)
     junk = np.empty(3 * m + p)
+    c_node = (0.0, 0.5, 0.5, 1.0)  # RK4 nodes; stage j evaluates at s + c_j dt K[j - 1]
     status = STATUS_OK
     k_fail = -1
     i_fail = -1
     for k in range(n_steps + 1):
         t = k * dt
-        _rhs(t, t, s, k1, rec, plant, prem, ts, ctrl, fault, noise, est, filt, recon, wk)
-        if k % stride == 0:
-            S[k // stride] = s
-            R[k // stride] = rec
+        for j in range(n_stages if k < n_steps else 1):
+            if j == 0:
+                for q in range(n_s):
+                    st[q] = s[q]
+            else:
+                h = c_node[j] * dt
+                for q in range(n_s):
+                    st[q] = s[q] + h * K[j - 1, q]
+            _rhs(
+                t + c_node[j] * dt,
+                t,
+                st,
+                K[j],
+                rec if j == 0 else junk,
+                plant,
+                prem,
+                ts,
+                ctrl,
+                fault,
+                noise,
+                est,
+                filt,
+                recon,
+                wk,
+            )
+            if j == 0 and k % stride == 0:
+                row = k // stride
+                for q in range(n_s):
+                    S[row, q] = s[q]
+                for q in range(rec.shape[0]):
+                    R[row, q] = rec[q]
         if k == n_steps:
             break
         if method == EULER:
             for q in range(n_s):
-                s[q] += dt * k1[q]
+                s[q] += dt * K[0, q]
         else:
             for q in range(n_s):
-                st[q] = s[q] + 0.5 * dt * k1[q]
-            _rhs(
-                t + 0.5 * dt,
-                t,
-                st,
-                k2,
-                junk,
-                plant,
-                prem,
-                ts,
-                ctrl,
-                fault,
-                noise,
-                est,
-                filt,
-                recon,
-                wk,
-            )
-            for q in range(n_s):
-                st[q] = s[q] + 0.5 * dt * k2[q]
-            _rhs(
-                t + 0.5 * dt,
-                t,
-                st,
-                k3,
-                junk,
-                plant,
-                prem,
-                ts,
-                ctrl,
-                fault,
-                noise,
-                est,
-                filt,
-                recon,
-                wk,
-            )
-            for q in range(n_s):
-                st[q] = s[q] + dt * k3[q]
-            _rhs(t + dt, t, st, k4, junk, plant, prem, ts, ctrl, fault, noise, est, filt, recon, wk)
-            for q in range(n_s):
-                s[q] += dt / 6.0 * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q])
+                s[q] += dt / 6.0 * (K[0, q] + 2.0 * K[1, q] + 2.0 * K[2, q] + K[3, q])
         for q in range(n_s):
             if not math.isfinite(s[q]):
                 status = STATUS_NONFINITE
