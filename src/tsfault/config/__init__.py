@@ -1,0 +1,37 @@
+"""Your own plant from a TOML file: safe equations, automatic T–S models, runs and reports.
+
+* :func:`load_config` — read and validate a file into a frozen :class:`Config`;
+* :func:`build_setup` — the :class:`~tsfault.cases.CaseSetup` (gains designed if asked);
+* :func:`check_report` — what was understood (rules, relative degree, rank(CB), strategies);
+* :func:`design_report` — the observer gains and their certificate;
+* :func:`run_config` — simulate, summarise, write ``metrics.json`` and ``trajectory.csv``.
+
+Every problem with a file raises :class:`ConfigError` (a ``ValueError``) whose message starts
+with the file name. The schema is in ``examples/README.md`` (repository root) and in the module
+docstrings of :mod:`tsfault.config.plant`, :mod:`~tsfault.config.premise`,
+:mod:`~tsfault.config.tsmodel`, :mod:`~tsfault.config.scenario`,
+:mod:`~tsfault.config.controller` and :mod:`~tsfault.config.estimator`.
+
+``examples/`` holds the paper's two examples as files (they reproduce the built-in cases
+``ex1-constant-s1``, ``ex1-constant-s2``, ``ex2-s2-paper-gains``) and a plant that is not in
+the paper, defined only by its files: the nonlinear mass–spring–damper of Tanaka and Wang
+(2001), ``x'' = -x' - 0.01 x - 0.1 x^3 + (1 + 0.13 x'^3)(u + mu)`` on ``|x|, |x'| <= 1.5``,
+output ``2 x + x'`` (relative degree 1), with its exact sector-nonlinearity T–S model (terms
+``x^2``, ``x'^3``, four rules) and designed gains, run by strategy 2
+(``mass_spring_damper_s2.toml``) and strategy 1 (``mass_spring_damper_s1.toml``).
+"""
+
+from tsfault.config.errors import ConfigError
+from tsfault.config.load import Config, build_setup, load_config
+from tsfault.config.report import check_report, design_report
+from tsfault.config.run import run_config
+
+__all__ = [
+    "Config",
+    "ConfigError",
+    "build_setup",
+    "check_report",
+    "design_report",
+    "load_config",
+    "run_config",
+]

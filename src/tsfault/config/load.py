@@ -1,0 +1,212 @@
+"""Read a TOML configuration into a validated :class:`Config`, and turn it into a run.
+
+:func:`load_config` parses and checks everything that does not need an LMI solve: the plant
+(equations through the safe parser), the premise and the T–S model, the scenario, the
+controller, the estimator's parameters and whether it applies to the plant (relative degree,
+rank(CB), inverse). :func:`build_setup` designs the gains if asked and returns the
+:class:`~tsfault.cases.CaseSetup` the simulator runs, exactly like a built-in case.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tsfault.cases import CaseSetup
+from tsfault.config.controller import parse_controller
+from tsfault.config.errors import ConfigError
+from tsfault.config.estimator import EstimatorSpec, build_estimator, parse_estimator
+from tsfault.config.plant import parse_plant
+from tsfault.config.reader import Section
+from tsfault.config.scenario import parse_fault, parse_noise, parse_simulation
+from tsfault.config.tsmodel import TSBuild, parse_ts
+from tsfault.control.pdc import ExpressionController, PDCController
+from tsfault.errors import TsfaultError
+from tsfault.model.plant import NonlinearPlant
+from tsfault.model.ts_model import TSModel
+from tsfault.sim.simulate import Scenario
+
+TOP_KEYS = (
+    "name",
+    "description",
+    "plant",
+    "premise",
+    "ts",
+    "fault",
+    "noise",
+    "measurement_noise",
+    "controller",
+    "estimator",
+    "simulation",
+)
+#: Largest configuration file read, in bytes.
+MAX_FILE_SIZE = 2_000_000
+
+
+@dataclass(frozen=True, eq=False)
+class Config:
+    """A validated configuration file (everything but the gain design, which
+    :func:`build_setup` runs)."""
+
+    path: Path
+    name: str
+    description: str
+    plant: NonlinearPlant
+    ts: TSBuild | None
+    scenario: Scenario
+    xhat0: tuple[float, ...] | None
+    eval_window: tuple[float, float]
+    controller: PDCController | ExpressionController | None
+    estimator: EstimatorSpec | None
+
+    @property
+    def file(self) -> str:
+        """The file name used in messages."""
+        return str(self.path)
+
+    @property
+    def model(self) -> TSModel | None:
+        """The T–S model (None without ``[ts]``)."""
+        return None if self.ts is None else self.ts.model
+
+
+def read_toml(path: str | Path) -> tuple[Path, dict[str, Any]]:
+    """``(path, data)``; ConfigError for a missing, oversized, non-UTF-8 or non-TOML file."""
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+        if size > MAX_FILE_SIZE:
+            raise ConfigError(
+                f"{path}: the file has {size} bytes; a configuration may have at most "
+                f"{MAX_FILE_SIZE}"
+            )
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(
+            f"{path}: cannot read the configuration file ({exc.strerror or exc})"
+        ) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: TOML syntax error: {exc}") from None
+    return path, data
+
+
+def load_config(path: str | Path) -> Config:
+    """Read, parse and validate the TOML file ``path``.
+
+    Raises
+    ------
+    ConfigError
+        For every problem: the message starts with the file name, names the table and key,
+        what was expected and what was found (library errors are passed through in it, e.g.
+        strategy 1 on a plant with rank(CB) = 0).
+    """
+    path, data = read_toml(path)
+    file = str(path)
+    top = Section(data, "the top level", file)
+    top.check_keys(TOP_KEYS)
+    name = top.string("name", path.stem)
+    description = top.string("description", "")
+    plant_sec = top.table(
+        "plant", required=True, hint="a [plant] table with states, inputs, equations, outputs"
+    )
+    plant, symbols = parse_plant(plant_sec, name)
+
+    premise_secs = top.tables("premise")
+    ts_sec = top.table("ts")
+    ts = None
+    if ts_sec is not None:
+        ts = parse_ts(ts_sec, plant, premise_secs, symbols, name)
+    elif premise_secs:
+        raise top.error(
+            "[[premise]] tables are given but no [ts] table says how to build the T–S model "
+            "(method = 'local', 'jacobian', 'sector' or 'given')"
+        )
+    model = None if ts is None else ts.model
+
+    fault = parse_fault(top.tables("fault"), plant)
+    noise = parse_noise(top.table("noise"), plant.state_names, "state")
+    meas = parse_noise(top.table("measurement_noise"), plant.output_names, "output")
+    sim_sec = top.table(
+        "simulation", required=True, hint="a [simulation] table with at least x0 = [...]"
+    )
+    parts = parse_simulation(sim_sec, plant, fault, noise, meas, name)
+    controller = parse_controller(top.table("controller"), plant, model)
+    estimator = parse_estimator(top.table("estimator"), plant, model)
+    return Config(
+        path=path,
+        name=name,
+        description=description,
+        plant=plant,
+        ts=ts,
+        scenario=parts.scenario,
+        xhat0=parts.xhat0,
+        eval_window=parts.eval_window,
+        controller=controller,
+        estimator=estimator,
+    )
+
+
+def _as_config(config: Config | str | Path) -> Config:
+    return config if isinstance(config, Config) else load_config(config)
+
+
+def build_setup(
+    config: Config | str | Path,
+    *,
+    t_final: float | None = None,
+    dt: float | None = None,
+    seed: int | None = None,
+    method: str | None = None,
+) -> CaseSetup:
+    """The :class:`~tsfault.cases.CaseSetup` of ``config`` (a Config or a path).
+
+    Designs the observer gains if ``[estimator.design]`` asks for it (Clarabel, re-checked);
+    ``t_final``, ``dt``, ``seed``, ``method`` override ``[simulation]`` (a ``t_final`` before
+    the evaluation window moves the window to ``[t_final / 2, t_final]``). ``setup.design()``
+    returns the gain report of :func:`~tsfault.config.design_report`.
+    """
+    config = _as_config(config)
+    scenario = config.scenario
+    changes = {
+        k: v
+        for k, v in (("t_final", t_final), ("dt", dt), ("seed", seed), ("method", method))
+        if v is not None
+    }
+    window = config.eval_window
+    if changes:
+        try:
+            scenario = dataclasses.replace(scenario, **changes)
+        except TsfaultError as exc:
+            raise ConfigError(f"{config.file}: override {changes}: {exc}") from None
+        if window[0] >= scenario.t_final:  # a shortened horizon: evaluate its second half
+            window = (scenario.t_final / 2, scenario.t_final)
+    estimator = None
+    report = None
+    notes: dict[str, Any] = {"config": config.file}
+    if config.estimator is not None:
+        sec = Section({}, "[estimator]", config.file)
+        built = build_estimator(config.estimator, config.plant, config.model, sec, config.name)
+        estimator = built.estimator
+        report = built.report
+        notes["gains"] = built.gains_note
+    if config.ts is not None:
+        notes["ts_method"] = config.ts.method
+    return CaseSetup(
+        plant=config.plant,
+        scenario=scenario,
+        estimator=estimator,
+        controller=config.controller,
+        xhat0=config.xhat0,
+        eval_window=window,
+        design=report,
+        notes=notes,
+    )

@@ -1,0 +1,233 @@
+"""``check_report`` (what the file was understood to say) and ``design_report`` (the gains)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from tsfault.config.estimator import KIND_TEXT
+from tsfault.config.load import Config, _as_config, build_setup
+from tsfault.control.pdc import ExpressionController, PDCController
+from tsfault.design.lmi import undetectable_modes
+from tsfault.errors import TsfaultError
+from tsfault.inverse.linear import ts_inverse
+from tsfault.inverse.nonlinear import nonlinear_inverse, rank_CB
+from tsfault.model.sector import check_sector_model
+
+MAX_RULES_LISTED = 16
+
+
+def _count(k: int, word: str) -> str:
+    return f"{k} {word}{'' if k == 1 else 's'}"
+
+
+def _bounds_text(plant) -> str:
+    if plant.bounds is None:
+        return "no state bounds declared"
+    parts = []
+    for s, (lo, hi) in zip(plant.state_names, plant.bounds, strict=True):
+        parts.append(
+            f"{s} unbounded"
+            if math.isinf(lo) and math.isinf(hi)
+            else f"{s} in [{lo:.6g}, {hi:.6g}]"
+        )
+    return ", ".join(parts)
+
+
+def _model_lines(config: Config) -> list[str]:
+    ts = config.ts
+    if ts is None:
+        return ["T–S model: none (no [ts] table)"]
+    model = ts.model
+    lines = [
+        f"T–S model: {model.name}: {model.n_rules} rules, premise variables "
+        f"{', '.join(model.premise.variables)}"
+    ]
+    for i in range(min(model.n_rules, MAX_RULES_LISTED)):
+        lines.append(f"  rule {i + 1}: IF {model.premise.rule_label(i)}")
+    if model.n_rules > MAX_RULES_LISTED:
+        lines.append(f"  ... ({model.n_rules - MAX_RULES_LISTED} more)")
+    if ts.sector is not None:
+        lines.append("  nonlinear terms (sector nonlinearity, exact on the region):")
+        lines += ["    " + line for line in ts.sector.summary().splitlines()]
+        lines.append(f"    A(z) = {ts.sector.A_z.tolist()}")
+        lines.append(f"    B(z) = {ts.sector.B_z.tolist()}")
+        lines.append(f"    C(z) = {ts.sector.C_z.tolist()}")
+    if ts.linearisation is not None:
+        lines.append("  Jacobian linearisation (dropped affine terms):")
+        lines += ["    " + line for line in ts.linearisation.summary().splitlines()]
+    try:
+        chk = ts.sector_check or check_sector_model(model, config.plant)
+        lines.append(f"  {chk.summary()}")
+    except TsfaultError as exc:
+        lines.append(f"  blended model vs plant: not computed ({exc})")
+    return lines
+
+
+def _strategy_lines(config: Config) -> list[str]:
+    plant, model = config.plant, config.model
+    m = plant.n_inputs
+    lines = []
+    nl, nl_err = None, ""
+    try:
+        nl = nonlinear_inverse(plant)
+        lines.append(
+            f"relative degree (plant, Lie derivatives): r = {nl.relative_degree}; smallest "
+            f"singular value of the decoupling matrix D(x) on the region "
+            f"{nl.min_singular_value:.4g}"
+        )
+    except TsfaultError as exc:
+        nl_err = str(exc)
+        lines.append(f"relative degree (plant): no inverse system: {exc}")
+    inv, inv_err = None, ""
+    if model is not None:
+        try:
+            inv = ts_inverse(model)
+            lines.append(
+                f"relative degree (T–S rules): r = {inv.r} in every rule; cond D_i = "
+                f"{', '.join(f'{c:.3g}' for c in inv.cond)}"
+            )
+        except TsfaultError as exc:
+            inv_err = str(exc)
+            lines.append(f"relative degree (T–S rules): {exc}")
+        lines.append(
+            f"rank(C_i B_i): {rank_CB(model, require=False)} (smallest over the rules; m = {m})"
+        )
+    lines.append(f"rank(CB) of the plant on the region: {rank_CB(plant, require=False)}")
+    lines.append("strategies:")
+    if model is None:
+        lines.append("  every estimator needs a T–S model: add [ts]")
+        return lines
+    lines.append(f"  luenberger: applicable ({KIND_TEXT['luenberger']})")
+    try:
+        rank_CB(model, require=True)
+        if nl is None:
+            raise TsfaultError(nl_err)
+        lines.append(
+            f"  s1 (strategy 1): applicable: rank(C_i B_i) = m = {m} (relative degree 1) and "
+            "the nonlinear inverse exists"
+        )
+    except TsfaultError as exc:
+        lines.append(f"  s1 (strategy 1): NOT applicable: {exc}")
+    if nl is not None:
+        lines.append(
+            f"  s2 (strategy 2, Remark 4): applicable: inverse with r = {nl.relative_degree}"
+        )
+    else:
+        lines.append(f"  s2 (strategy 2, Remark 4): NOT applicable: {nl_err}")
+    if inv is not None:
+        lines.append(f"  s2-ts (strategy 2, (52)-(53)): applicable: common r = {inv.r}")
+        slow = []
+        for i in range(inv.n_rules):
+            for lam, _s, _r in undetectable_modes(inv.A_bar[i], model.C[i], threshold=-np.inf):
+                slow.append((lam.real, i + 1, lam))
+        if slow:
+            re, rule, lam = max(slow, key=lambda t: t[0])
+            lam = f"{lam.real:.4g}" if abs(lam.imag) < 1e-12 else f"{lam:.4g}"
+            verdict = (
+                "non-minimum phase: no gain makes (56) stable"
+                if re >= 0
+                else f"a designed decay rate alpha must stay below {-re:.4g}"
+            )
+            lines.append(
+                f"    modes of Ā_i that no gain moves (plant zeros): slowest λ = {lam} "
+                f"(rule {rule}); {verdict}"
+            )
+        else:
+            lines.append("    every mode of Ā_i is observable: any decay rate alpha is reachable")
+    else:
+        lines.append(f"  s2-ts (strategy 2, (52)-(53)): NOT applicable: {inv_err}")
+    return lines
+
+
+def _setup_lines(config: Config) -> list[str]:
+    sc = config.scenario
+    lines = []
+    est = config.estimator
+    if est is None:
+        lines.append("estimator: none")
+    else:
+        gains = (
+            f"given gains {tuple(est.gains.shape)}"
+            if est.gains is not None
+            else "gains designed by " + ", ".join(f"{k} = {v}" for k, v in est.design.items())
+        )
+        lines.append(
+            f"estimator: {est.kind} ({KIND_TEXT[est.kind]}), {gains}, premise from "
+            f"{est.premise_source}" + (f", tau = {est.tau:g}" if est.kind != "luenberger" else "")
+        )
+    ctrl = config.controller
+    if ctrl is None:
+        lines.append("controller: none (u = 0)")
+    elif isinstance(ctrl, PDCController):
+        lines.append(f"controller: PDC, gains {tuple(ctrl.gains.shape)}, on the {ctrl.feedback}")
+    elif isinstance(ctrl, ExpressionController):
+        law = "; ".join(
+            f"{u} = {e}" for u, e in zip(config.plant.input_names, ctrl.exprs, strict=True)
+        )
+        lines.append(f"controller: expression on the {ctrl.feedback}: {law[:400]}")
+    fault = sc.fault
+    if fault is None or not fault.terms:
+        lines.append("fault: none")
+    for t in () if fault is None else fault.terms:
+        lines.append(
+            f"fault: {t.shape} on {config.plant.input_names[t.channel]}, amplitude "
+            f"{t.amplitude:g}, active [{t.t_on:g}, {t.t_off:g}), t_ref {t.t_ref:g}"
+            + (f", omega {t.omega:g}, phase {t.phase:g}" if t.shape == "sine" else "")
+            + (f", rate {t.rate:g}" if t.shape == "exp_rise" else "")
+        )
+    for label, spec, names in (
+        ("process noise", sc.process_noise, config.plant.state_names),
+        ("measurement noise", sc.measurement_noise, config.plant.output_names),
+    ):
+        if spec is not None:
+            lines.append(
+                f"{label}: power {spec.power:g}, sample time {spec.sample_time:g} s, on "
+                f"{', '.join(names[c] for c in spec.channels)}"
+            )
+    lines.append(
+        f"simulation: t_final {sc.t_final:g} s, dt {sc.dt:g} s ({sc.n_steps} steps, "
+        f"{sc.method}), seed {sc.seed}, x0 {list(sc.x0)}, xhat0 "
+        f"{list(config.xhat0) if config.xhat0 is not None else 'zeros'}, evaluation window "
+        f"[{config.eval_window[0]:g}, {config.eval_window[1]:g}] s"
+    )
+    return lines
+
+
+def check_report(config: Config | str | Path) -> str:
+    """What the file was understood to say: plant, region, T–S model and its rules (with the
+    blended-model error), relative degree, rank(CB), which strategies apply and why, and the
+    estimator, controller and scenario."""
+    config = _as_config(config)
+    plant = config.plant
+    eqs = [f"  d{s}/dt = {e}" for s, e in zip(plant.state_names, plant.f, strict=True)]
+    outs = [f"  {y} = {e}" for y, e in zip(plant.output_names, plant.h, strict=True)]
+    params = ", ".join(f"{k} = {v:g}" for k, v in plant.params.items()) or "none"
+    lines = [
+        f"config {config.file}: {config.name}"
+        + (f" — {config.description}" if config.description else ""),
+        f"plant {plant.name!r}: {_count(plant.n_states, 'state')} ({', '.join(plant.state_names)}),"
+        f" {_count(plant.n_inputs, 'input')} ({', '.join(plant.input_names)}), "
+        f"{_count(plant.n_outputs, 'output')} ({', '.join(plant.output_names)}); parameters: "
+        f"{params}",
+        *eqs,
+        *outs,
+        f"region: {_bounds_text(plant)}",
+        *_model_lines(config),
+        *_strategy_lines(config),
+        *_setup_lines(config),
+    ]
+    return "\n".join(lines)
+
+
+def design_report(config: Config | str | Path) -> str:
+    """The observer gains of the file and their certificate: the LMI design (status, gains,
+    decay rate, re-checked blocks) or the check of the given gains; for strategy 1 the
+    Theorem 1 check."""
+    config = _as_config(config)
+    setup = build_setup(config)
+    if setup.design is None:
+        return f"config {config.file}: no estimator, so no observer gains to design or check"
+    return f"config {config.file}: {config.name}\n" + setup.design()

@@ -1,0 +1,189 @@
+"""``[[fault]]``, ``[noise]``, ``[measurement_noise]`` and ``[simulation]``: the scenario.
+
+Fault terms (:class:`~tsfault.sim.signals.FaultTerm`), with ``τ = t − t_ref`` and the term
+active for ``t_on ≤ t < t_off``: ``constant`` (amplitude), ``sine`` (amplitude, omega, phase),
+``exp_rise`` (amplitude, rate), ``ramp`` (amplitude = slope). ``channel`` is an input name or a
+1-based index (default: the only input). ``t_ref`` defaults to ``t_on``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from tsfault.cases import DEFAULT_DT, NOISE_SAMPLE_TIME
+from tsfault.config.errors import ConfigError
+from tsfault.config.reader import Section
+from tsfault.errors import TsfaultError
+from tsfault.metrics import DEFAULT_WINDOW
+from tsfault.model.plant import NonlinearPlant
+from tsfault.sim.signals import FaultProfile, FaultTerm, NoiseSpec
+from tsfault.sim.simulate import ALL_METHODS, Scenario
+
+_SHAPE_KEYS = {
+    "constant": ("amplitude",),
+    "sine": ("amplitude", "omega", "phase"),
+    "exp_rise": ("amplitude", "rate"),
+    "ramp": ("amplitude",),
+}
+FAULT_COMMON = ("shape", "channel", "t_on", "t_off", "t_ref")
+NOISE_KEYS = ("power", "sample_time", "channels")
+SIMULATION_KEYS = (
+    "t_final",
+    "dt",
+    "method",
+    "seed",
+    "x0",
+    "xhat0",
+    "eval_window",
+    "record_stride",
+    "bound",
+)
+#: Largest number of recorded samples (rows of the trajectory) a file may ask for.
+MAX_RECORDED = 20_000_000
+MAX_FAULT_TERMS = 64
+
+
+@dataclass(frozen=True)
+class ScenarioParts:
+    scenario: Scenario
+    xhat0: tuple[float, ...] | None
+    eval_window: tuple[float, float]
+
+
+def _channel(sec: Section, plant: NonlinearPlant) -> int:
+    names = plant.input_names
+    if not sec.has("channel"):
+        if len(names) == 1:
+            return 0
+        raise sec.fail(
+            f"is missing the key 'channel'; the plant has {len(names)} inputs: give an input "
+            f"name ({', '.join(repr(n) for n in names)}) or a 1-based index"
+        )
+    value = sec.raw("channel")
+    if isinstance(value, str):
+        if value not in names:
+            raise sec.fail(
+                f"channel = {value!r} is not an input; expected one of {', '.join(names)} "
+                "(or a 1-based index)"
+            )
+        return names.index(value)
+    k = sec.integer("channel", hint="an input name or a 1-based index")
+    if not 1 <= k <= len(names):
+        raise sec.fail(
+            f"channel = {k}; expected 1..{len(names)} (1-based; inputs: {', '.join(names)})"
+        )
+    return k - 1
+
+
+def parse_fault(secs: list[Section], plant: NonlinearPlant) -> FaultProfile | None:
+    if not secs:
+        return None
+    if len(secs) > MAX_FAULT_TERMS:
+        raise secs[0].error(f"{len(secs)} [[fault]] terms; at most {MAX_FAULT_TERMS} allowed")
+    terms = []
+    for sec in secs:
+        shape = sec.string("shape", choices=tuple(_SHAPE_KEYS), hint="the fault's time shape")
+        sec.check_keys((*FAULT_COMMON, *_SHAPE_KEYS[shape]), why=f" with shape = {shape!r}")
+        t_on = sec.number("t_on", 0.0, minimum=0.0)
+        t_off = sec.number("t_off", math.inf, allow_inf=True)
+        if not t_off > t_on:
+            raise sec.fail(f"t_off = {t_off:g} must exceed t_on = {t_on:g}")
+        try:
+            terms.append(
+                FaultTerm(
+                    shape,
+                    _channel(sec, plant),
+                    sec.number("amplitude", hint="the fault's size"),
+                    t_on=t_on,
+                    t_off=t_off,
+                    t_ref=sec.number("t_ref", t_on),
+                    omega=sec.number("omega", 0.0),
+                    phase=sec.number("phase", 0.0),
+                    rate=sec.number("rate", 0.0),
+                )
+            )
+        except ConfigError:
+            raise
+        except TsfaultError as exc:
+            raise sec.wrap(exc) from None
+    return FaultProfile(plant.n_inputs, tuple(terms), "config")
+
+
+def parse_noise(sec: Section | None, names: tuple[str, ...], what: str) -> NoiseSpec | None:
+    if sec is None:
+        return None
+    sec.check_keys(NOISE_KEYS)
+    power = sec.number("power", minimum=0.0, hint="the band-limited white noise power")
+    sample_time = sec.number("sample_time", NOISE_SAMPLE_TIME, positive=True)
+    chans = sec.names("channels", what, default=names)
+    for c in chans:
+        if c not in names:
+            raise sec.fail(
+                f"channels names {c!r}, which is not a{'n' if what[0] in 'aeiou' else ''} "
+                f"{what}; expected some of: {', '.join(names)}"
+            )
+    return NoiseSpec(power, sample_time, tuple(names.index(c) for c in chans))
+
+
+def parse_simulation(
+    sec: Section,
+    plant: NonlinearPlant,
+    fault: FaultProfile | None,
+    noise: NoiseSpec | None,
+    meas: NoiseSpec | None,
+    name: str,
+) -> ScenarioParts:
+    sec.check_keys(SIMULATION_KEYS)
+    n = plant.n_states
+    names = ", ".join(plant.state_names)
+    t_final = sec.number("t_final", 10.0, positive=True)
+    dt = sec.number("dt", DEFAULT_DT, positive=True)
+    if dt > t_final:
+        raise sec.fail(f"dt = {dt:g} exceeds t_final = {t_final:g}")
+    method = sec.string("method", "rk4", choices=ALL_METHODS)
+    seed = sec.integer("seed", 0, minimum=0)
+    stride = sec.integer("record_stride", 1, minimum=1)
+    steps = round(t_final / dt)
+    if steps // stride + 1 > MAX_RECORDED:
+        raise sec.fail(
+            f"t_final / dt = {steps} steps, recorded every {stride}: more than {MAX_RECORDED} "
+            "samples; increase dt or record_stride"
+        )
+    bound = sec.number("bound", 1e8, positive=True)
+    x0 = sec.vector(
+        "x0", n, what=f"one value per state: {names}", hint=f"the initial state ({names})"
+    )
+    xhat0 = None
+    if sec.has("xhat0"):
+        xhat0 = tuple(float(v) for v in sec.vector("xhat0", n, what=f"one per state: {names}"))
+    default_window = DEFAULT_WINDOW if t_final > DEFAULT_WINDOW[0] else (t_final / 2, t_final)
+    if sec.has("eval_window"):
+        w = sec.array("eval_window")
+        if w.shape != (2,) or not w[0] < w[1]:
+            raise sec.fail(f"eval_window is {w.tolist()}; expected [start, end] with start < end")
+        window = (float(w[0]), float(w[1]))
+        if window[0] >= t_final:
+            raise sec.fail(
+                f"eval_window starts at {window[0]:g}, at or after t_final = {t_final:g}; "
+                "move it inside the horizon"
+            )
+    else:
+        window = (float(default_window[0]), float(default_window[1]))
+    try:
+        scenario = Scenario(
+            x0=tuple(float(v) for v in x0),
+            t_final=t_final,
+            dt=dt,
+            method=method,
+            fault=fault,
+            process_noise=noise,
+            measurement_noise=meas,
+            seed=seed,
+            record_stride=stride,
+            bound=bound,
+            name=name,
+        )
+    except TsfaultError as exc:
+        raise sec.wrap(exc) from None
+    return ScenarioParts(scenario, xhat0, window)
