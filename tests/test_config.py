@@ -96,8 +96,8 @@ def test_the_base_file_is_valid(tmp_path):
 # --------------------------------------------------------------------------------------------
 
 HOSTILE_EQUATIONS = [
-    ("__import__('os').system('touch PWNED')", "unknown function"),
-    ("open('/etc/passwd').read()", "unknown function"),
+    ("__import__('os').system('touch PWNED')", "no attribute access"),
+    ("open('/etc/passwd').read()", "no attribute access"),
     ("x1.__class__", "Attribute is not allowed"),
     ("lambda: x1", "Lambda is not allowed"),
     ("[x1 for x1 in range(3)]", "ListComp is not allowed"),

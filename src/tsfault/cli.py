@@ -86,8 +86,44 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _is_config(name: str) -> bool:
+    return name.endswith(".toml") or Path(name).is_file()
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from tsfault.config import run_config
+
+    out = Path(args.out) if args.out else None
+    m = run_config(
+        Path(args.config),
+        out,
+        every=args.every,
+        t_final=args.t_final,
+        dt=args.dt,
+        seed=args.seed,
+        method=args.method,
+    )
+    _print_metrics(m)
+    if out is not None:
+        print(f"wrote {out / 'metrics.json'} and {out / 'trajectory.csv'}")
+    return 0
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from tsfault.config import check_report
+
+    print(check_report(Path(args.config)))
+    return 0
+
+
 def _cmd_design(args: argparse.Namespace) -> int:
     from tsfault.cases import build_case
+
+    if _is_config(args.case):
+        from tsfault.config import design_report
+
+        print(design_report(Path(args.case)))
+        return 0
 
     setup = build_case(args.case)
     print(f"case {args.case}: estimator {getattr(setup.estimator, 'name', 'none')}")
@@ -198,9 +234,27 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--out", help="folder for sweep.json")
     w.set_defaults(fn=_cmd_sweep)
 
-    d = sub.add_parser("design", help="print a case's observer gains and their certificate")
-    d.add_argument("case", help="case name (see `tsfault cases`)")
+    d = sub.add_parser(
+        "design", help="print the observer gains and their certificate (case or TOML file)"
+    )
+    d.add_argument("case", help="case name (see `tsfault cases`) or a .toml configuration")
     d.set_defaults(fn=_cmd_design)
+
+    g = sub.add_parser("run", help="run a TOML configuration (your own plant)")
+    g.add_argument("config", help="path of the .toml file (see examples/README.md)")
+    g.add_argument("--out", help="folder for metrics.json and trajectory.csv")
+    g.add_argument("--dt", type=_positive_float, help="override [simulation] dt")
+    g.add_argument("--t-final", type=_positive_float, help="override [simulation] t_final")
+    g.add_argument("--seed", type=int, help="override [simulation] seed")
+    g.add_argument("--method", choices=("euler", "rk4", "radau"), help="override the method")
+    g.add_argument(
+        "--every", type=_positive_int, default=1, help="write every N-th sample to the CSV"
+    )
+    g.set_defaults(fn=_cmd_run)
+
+    k = sub.add_parser("check", help="validate a TOML configuration and print what it says")
+    k.add_argument("config", help="path of the .toml file")
+    k.set_defaults(fn=_cmd_check)
 
     r = sub.add_parser("reproduce", help="run the paper's cases and write the results")
     r.add_argument("--out", default="out/reproduce", help="output folder (default out/reproduce)")

@@ -37,3 +37,10 @@ class UnknownCaseError(TsfaultError, KeyError):
 
     def __str__(self) -> str:  # KeyError quotes its argument; keep the message readable
         return str(self.args[0]) if self.args else ""
+
+
+class ConfigError(TsfaultError, ValueError):
+    """A configuration file cannot be used: unreadable, a TOML syntax error, an unknown or
+    missing key, a wrong type or shape, a bad equation, a method that does not apply or a
+    design that fails. The message starts with the file name, names the table and key, says
+    what was expected and what was found, and what to change."""

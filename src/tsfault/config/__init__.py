@@ -21,10 +21,10 @@ output ``2 x + x'`` (relative degree 1), with its exact sector-nonlinearity T–
 (``mass_spring_damper_s2.toml``) and strategy 1 (``mass_spring_damper_s1.toml``).
 """
 
-from tsfault.config.errors import ConfigError
 from tsfault.config.load import Config, build_setup, load_config
 from tsfault.config.report import check_report, design_report
 from tsfault.config.run import run_config
+from tsfault.errors import ConfigError
 
 __all__ = [
     "Config",

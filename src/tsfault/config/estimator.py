@@ -22,11 +22,10 @@ from typing import Any
 import numpy as np
 
 from tsfault.cases import format_design
-from tsfault.config.errors import ConfigError
 from tsfault.config.reader import Section
 from tsfault.design.observer_gains import DesignResult, check_gains, design_observer_gains
 from tsfault.design.smo_gains import check_theorem1, design_relaxed, design_theorem1
-from tsfault.errors import TsfaultError
+from tsfault.errors import ConfigError, TsfaultError
 from tsfault.estimators.inverse_observer import NonlinearInverseObserver, TSInverseObserver
 from tsfault.estimators.luenberger import TSLuenbergerObserver
 from tsfault.estimators.rsmo import SlidingModeObserver

@@ -17,14 +17,13 @@ from typing import Any
 
 from tsfault.cases import CaseSetup
 from tsfault.config.controller import parse_controller
-from tsfault.config.errors import ConfigError
 from tsfault.config.estimator import EstimatorSpec, build_estimator, parse_estimator
 from tsfault.config.plant import parse_plant
 from tsfault.config.reader import Section
 from tsfault.config.scenario import parse_fault, parse_noise, parse_simulation
 from tsfault.config.tsmodel import TSBuild, parse_ts
 from tsfault.control.pdc import ExpressionController, PDCController
-from tsfault.errors import TsfaultError
+from tsfault.errors import ConfigError, TsfaultError
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.ts_model import TSModel
 from tsfault.sim.simulate import Scenario

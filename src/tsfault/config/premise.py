@@ -13,9 +13,8 @@ import math
 import numpy as np
 import sympy as sp
 
-from tsfault.config.errors import ConfigError
 from tsfault.config.reader import Section, kind_of, to_array
-from tsfault.errors import TsfaultError
+from tsfault.errors import ConfigError, TsfaultError
 from tsfault.model.expressions import parse_expression
 from tsfault.model.membership import (
     FuzzyPartition,

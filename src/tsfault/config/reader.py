@@ -19,8 +19,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from tsfault.config.errors import ConfigError
-from tsfault.errors import TsfaultError
+from tsfault.errors import ConfigError, TsfaultError
 from tsfault.model.expressions import CONSTANTS, FUNCTIONS, parse_expression
 
 MISSING: Any = object()

@@ -12,9 +12,8 @@ import math
 from dataclasses import dataclass
 
 from tsfault.cases import DEFAULT_DT, NOISE_SAMPLE_TIME
-from tsfault.config.errors import ConfigError
 from tsfault.config.reader import Section
-from tsfault.errors import TsfaultError
+from tsfault.errors import ConfigError, TsfaultError
 from tsfault.metrics import DEFAULT_WINDOW
 from tsfault.model.plant import NonlinearPlant
 from tsfault.sim.signals import FaultProfile, FaultTerm, NoiseSpec

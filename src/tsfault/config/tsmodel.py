@@ -31,11 +31,10 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from tsfault.config.errors import ConfigError
 from tsfault.config.plant import parse_equation
 from tsfault.config.premise import build_premise, rule_centres
 from tsfault.config.reader import Section, check_name
-from tsfault.errors import TsfaultError
+from tsfault.errors import ConfigError, TsfaultError
 from tsfault.model.local import LinearisationInfo, jacobian_linearisation, local_approximation
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.sector import SectorCheck, SectorModel, check_sector_model, sector_model

@@ -130,9 +130,15 @@ class _Walker:
         raise self.fail(f"the operator {type(op).__name__} is not allowed")
 
     def call(self, node: ast.Call, depth: int) -> sp.Expr:
-        if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
-            name = node.func.id if isinstance(node.func, ast.Name) else type(node.func).__name__
-            raise self.fail(f"unknown function {name!r}; allowed: {', '.join(sorted(FUNCTIONS))}")
+        if not isinstance(node.func, ast.Name):
+            raise self.fail(
+                "only calls of the allowed functions by name are allowed (no attribute access, "
+                f"method calls or computed callees); allowed: {', '.join(sorted(FUNCTIONS))}"
+            )
+        if node.func.id not in FUNCTIONS:
+            raise self.fail(
+                f"unknown function {node.func.id!r}; allowed: {', '.join(sorted(FUNCTIONS))}"
+            )
         if node.keywords:
             raise self.fail("keyword arguments are not allowed")
         name = node.func.id
