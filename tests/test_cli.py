@@ -100,3 +100,25 @@ def test_sweep_prints_the_grid_and_writes_json(tmp_path, capsys):
     # noise-free, a longer filter time constant lags the derivative more: larger error
     assert rows[0]["fault_rmse"][0] < rows[1]["fault_rmse"][0]
     assert "noise power" in capsys.readouterr().out
+
+
+EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples"
+
+
+def test_run_check_and_design_a_toml_file(tmp_path, capsys):
+    cfg = str(EXAMPLES / "mass_spring_damper_s2.toml")
+    assert main(["check", cfg]) == 0
+    assert "sector nonlinearity" in capsys.readouterr().out
+    assert main(["run", cfg, "--out", str(tmp_path), "--t-final", "5"]) == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert FIELDS <= set(metrics) and metrics["status"] == "ok"
+    assert main(["design", cfg]) == 0
+    assert "certified" in capsys.readouterr().out
+
+
+def test_broken_toml_is_a_clear_error(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[plant]\nstats = ['x1']\n")
+    assert main(["check", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml" in err and "stats" in err
