@@ -122,3 +122,13 @@ def test_broken_toml_is_a_clear_error(tmp_path, capsys):
     assert main(["check", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "bad.toml" in err and "stats" in err
+
+
+def test_parallel_reproduction_gives_the_same_numbers(tmp_path):
+    from tsfault.reproduction import reproduce
+
+    cases = ["ex1-constant-s1", "ex1-constant-s2", "ex1-timevarying-s2"]
+    one = reproduce(tmp_path / "one", cases=cases, jobs=1).summary
+    two = reproduce(tmp_path / "two", cases=cases, jobs=2).summary
+    keys = ("case", "fault_rmse", "fault_bias", "state_rmse", "status")
+    assert [[m[k] for k in keys] for m in one] == [[m[k] for k in keys] for m in two]

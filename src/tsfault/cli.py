@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -137,7 +138,9 @@ def _cmd_design(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from tsfault.reproduction import reproduce
 
-    rep = reproduce(Path(args.out), cases=args.case, every=args.every, progress=_progress)
+    rep = reproduce(
+        Path(args.out), cases=args.case, every=args.every, progress=_progress, jobs=args.jobs
+    )
     for m in rep.summary:
         status = m["status"] if not m["diverged"] else f"diverged at {m['diverged_at']:.4g} s"
         print(
@@ -264,6 +267,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         default=10,
         help="write every N-th sample to each trajectory.csv (default 10: 1 ms at dt = 1e-4)",
+    )
+    r.add_argument(
+        "--jobs",
+        type=_positive_int,
+        default=min(2, os.cpu_count() or 1),
+        help="worker processes (default: min(2, CPUs))",
     )
     r.set_defaults(fn=_cmd_reproduce)
     return p
