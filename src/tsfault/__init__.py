@@ -1,3 +1,82 @@
-"""tsfault: actuator fault estimation for nonlinear systems with Takagi–Sugeno fuzzy models."""
+"""tsfault: actuator fault estimation for nonlinear systems with Takagi–Sugeno fuzzy models.
+
+The public API, loaded on first use (``import tsfault`` stays cheap)::
+
+    from tsfault import NonlinearPlant, TSModel, Scenario, simulate, ...
+
+Models: :class:`NonlinearPlant`, :class:`TSModel`, :class:`Premise`, :class:`FuzzyPartition`,
+:class:`MembershipFunction`, :func:`triangular_partition`, :func:`local_approximation`,
+:func:`jacobian_linearisation`, :func:`sector_model`, :func:`parse_expression`.
+Inverse systems: :func:`ts_inverse`, :func:`nonlinear_inverse`, :func:`rank_CB`.
+Design: :func:`design_observer_gains`, :func:`check_gains`, :func:`check_theorem1`,
+:func:`design_theorem1`, :func:`design_relaxed`.
+Estimators and controllers: :class:`TSLuenbergerObserver`, :class:`SlidingModeObserver`
+(strategy 1), :class:`NonlinearInverseObserver`, :class:`TSInverseObserver` (strategy 2),
+:class:`PDCController`, :class:`ExpressionController`, :func:`backstepping_tracking_law`.
+Simulation: :class:`Scenario`, :func:`simulate`, :func:`simulate_stiff`, :class:`FaultProfile`,
+:class:`FaultTerm`, :class:`NoiseSpec`, :class:`SimulationResult`, :func:`summarise`.
+Cases and configurations: :func:`build_case`, :func:`all_cases`, :func:`load_config`,
+:func:`run_config`, :func:`reproduce`.
+"""
+
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
+
+_API = {
+    "NonlinearPlant": "tsfault.model.plant",
+    "TSModel": "tsfault.model.ts_model",
+    "Premise": "tsfault.model.membership",
+    "FuzzyPartition": "tsfault.model.membership",
+    "MembershipFunction": "tsfault.model.membership",
+    "triangular_partition": "tsfault.model.membership",
+    "local_approximation": "tsfault.model.local",
+    "jacobian_linearisation": "tsfault.model.local",
+    "sector_model": "tsfault.model.sector",
+    "parse_expression": "tsfault.model.expressions",
+    "ts_inverse": "tsfault.inverse.linear",
+    "nonlinear_inverse": "tsfault.inverse.nonlinear",
+    "rank_CB": "tsfault.inverse.nonlinear",
+    "design_observer_gains": "tsfault.design.observer_gains",
+    "check_gains": "tsfault.design.observer_gains",
+    "check_theorem1": "tsfault.design.smo_gains",
+    "design_theorem1": "tsfault.design.smo_gains",
+    "design_relaxed": "tsfault.design.smo_gains",
+    "TSLuenbergerObserver": "tsfault.estimators.luenberger",
+    "SlidingModeObserver": "tsfault.estimators.rsmo",
+    "NonlinearInverseObserver": "tsfault.estimators.inverse_observer",
+    "TSInverseObserver": "tsfault.estimators.inverse_observer",
+    "PDCController": "tsfault.control.pdc",
+    "ExpressionController": "tsfault.control.pdc",
+    "backstepping_tracking_law": "tsfault.control.backstepping",
+    "Scenario": "tsfault.sim.simulate",
+    "simulate": "tsfault.sim.simulate",
+    "simulate_stiff": "tsfault.sim.implicit",
+    "FaultProfile": "tsfault.sim.signals",
+    "FaultTerm": "tsfault.sim.signals",
+    "NoiseSpec": "tsfault.sim.signals",
+    "SimulationResult": "tsfault.sim.result",
+    "summarise": "tsfault.metrics",
+    "build_case": "tsfault.cases",
+    "all_cases": "tsfault.cases",
+    "load_config": "tsfault.config",
+    "run_config": "tsfault.config",
+    "reproduce": "tsfault.reproduction",
+}
+
+__all__ = ["__version__", *sorted(_API)]
+
+
+def __getattr__(name: str):
+    module = _API.get(name)
+    if module is None:
+        raise AttributeError(f"module 'tsfault' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return list(__all__)
