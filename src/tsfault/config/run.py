@@ -1,7 +1,7 @@
 """``run_config``: simulate a configuration file, summarise it, write the files.
 
-The same steps and files as ``tsfault simulate`` (``metrics.json`` by
-:func:`tsfault.metrics.summarise`, ``trajectory.csv`` by :func:`tsfault.io.write_trajectory`).
+The same steps and files as ``tsfault simulate``: :func:`tsfault.runner.run_setup` and
+:func:`tsfault.runner.write_run`.
 """
 
 from __future__ import annotations
@@ -10,9 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from tsfault.config.load import Config, _as_config, build_setup
-from tsfault.io import write_json, write_trajectory
-from tsfault.metrics import summarise
-from tsfault.sim.simulate import simulate
+from tsfault.runner import run_setup, write_run
 
 
 def run_config(
@@ -34,26 +32,7 @@ def run_config(
     """
     config = _as_config(path)
     setup = build_setup(config, t_final=t_final, dt=dt, seed=seed, method=method)
-    result = simulate(
-        setup.plant,
-        setup.scenario,
-        estimator=setup.estimator,
-        controller=setup.controller,
-        xhat0=setup.xhat0,
-    )
-    metrics = summarise(
-        result,
-        case=config.name,
-        window=setup.eval_window,
-        extra={
-            "seed": setup.scenario.seed,
-            "noise_power": getattr(setup.scenario.process_noise, "power", 0.0),
-            "tau": getattr(setup.estimator, "tau", None),
-            **setup.notes,
-        },
-    )
+    result, metrics = run_setup(setup, case=config.name)
     if out is not None:
-        out = Path(out)
-        write_json(metrics, out / "metrics.json")
-        write_trajectory(result, out / "trajectory.csv", every=every)
+        write_run(result, metrics, out, every=every)
     return metrics
