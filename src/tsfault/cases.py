@@ -118,7 +118,9 @@ def build_case(
         setup = replace(setup, scenario=replace(setup.scenario, **changes))
     if tau is not None:
         if not hasattr(setup.estimator, "tau"):
-            raise UnknownCaseError(f"case {name!r} has no derivative filter; --tau does not apply")
+            raise NotApplicableError(
+                f"case {name!r} has no derivative filter; --tau does not apply"
+            )
         setup = replace(setup, estimator=replace(setup.estimator, tau=tau))
     return setup
 
