@@ -132,3 +132,13 @@ def test_parallel_reproduction_gives_the_same_numbers(tmp_path):
     two = reproduce(tmp_path / "two", cases=cases, jobs=2).summary
     keys = ("case", "fault_rmse", "fault_bias", "state_rmse", "status")
     assert [[m[k] for k in keys] for m in one] == [[m[k] for k in keys] for m in two]
+
+
+def test_a_shorter_horizon_moves_the_evaluation_window(tmp_path):
+    from tsfault.cases import fit_window
+
+    assert fit_window((4.0, 10.0), 7.0) == (4.0, 7.0)
+    assert fit_window((4.0, 10.0), 3.0) == (1.5, 3.0)
+    assert main(["simulate", "ex1-constant-s2", "--t-final", "3", "--out", str(tmp_path)]) == 0
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["eval_window"] == [1.5, 3.0] and m["eval_samples"] > 1000

@@ -116,6 +116,8 @@ def build_case(
         changes["process_noise"] = NoiseSpec(noise_power, NOISE_SAMPLE_TIME, tuple(range(n)))
     if changes:
         setup = replace(setup, scenario=replace(setup.scenario, **changes))
+    if t_final is not None:
+        setup = replace(setup, eval_window=fit_window(setup.eval_window, t_final))
     if tau is not None:
         if not hasattr(setup.estimator, "tau"):
             raise NotApplicableError(
@@ -123,6 +125,14 @@ def build_case(
             )
         setup = replace(setup, estimator=replace(setup.estimator, tau=tau))
     return setup
+
+
+def fit_window(window: tuple[float, float], t_final: float) -> tuple[float, float]:
+    """The evaluation window cut to the horizon; ``[t_final/2, t_final]`` if it starts later."""
+    lo, hi = window
+    if t_final <= lo:
+        return (t_final / 2, t_final)
+    return (lo, min(hi, t_final))
 
 
 def _noise(power: float, n_states: int) -> NoiseSpec:
