@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tsfault.cases import CaseSetup
+from tsfault.cases import CaseSetup, fit_window
 from tsfault.config.controller import parse_controller
 from tsfault.config.estimator import EstimatorSpec, build_estimator, parse_estimator
 from tsfault.config.plant import parse_plant
@@ -186,8 +186,7 @@ def build_setup(
             scenario = dataclasses.replace(scenario, **changes)
         except TsfaultError as exc:
             raise ConfigError(f"{config.file}: override {changes}: {exc}") from None
-        if window[0] >= scenario.t_final:  # a shortened horizon: evaluate its second half
-            window = (scenario.t_final / 2, scenario.t_final)
+        window = fit_window(window, scenario.t_final)
     estimator = None
     report = None
     notes: dict[str, Any] = {"config": config.file}

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from tsfault.cases import DEFAULT_DT, NOISE_SAMPLE_TIME
+from tsfault.cases import DEFAULT_DT, NOISE_SAMPLE_TIME, fit_window
 from tsfault.config.reader import Section
 from tsfault.errors import ConfigError, TsfaultError
 from tsfault.metrics import DEFAULT_WINDOW
@@ -156,7 +156,7 @@ def parse_simulation(
     xhat0 = None
     if sec.has("xhat0"):
         xhat0 = tuple(float(v) for v in sec.vector("xhat0", n, what=f"one per state: {names}"))
-    default_window = DEFAULT_WINDOW if t_final > DEFAULT_WINDOW[0] else (t_final / 2, t_final)
+    default_window = fit_window(DEFAULT_WINDOW, t_final)
     if sec.has("eval_window"):
         w = sec.array("eval_window")
         if w.shape != (2,) or not w[0] < w[1]:
