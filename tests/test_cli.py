@@ -142,3 +142,46 @@ def test_a_shorter_horizon_moves_the_evaluation_window(tmp_path):
     assert main(["simulate", "ex1-constant-s2", "--t-final", "3", "--out", str(tmp_path)]) == 0
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert m["eval_window"] == [1.5, 3.0] and m["eval_samples"] > 1000
+
+
+def test_estimate_replays_a_recording(tmp_path, capsys):
+    rec = tmp_path / "rec"
+    assert (
+        main(
+            [
+                "simulate",
+                "ex1-constant-s2",
+                "--t-final",
+                "6",
+                "--method",
+                "euler",
+                "--out",
+                str(rec),
+            ]
+        )
+        == 0
+    )
+    original = json.loads((rec / "metrics.json").read_text())
+    out = tmp_path / "est"
+    assert (
+        main(
+            [
+                "estimate",
+                "ex1-constant-s2",
+                "--data",
+                str(rec / "trajectory.csv"),
+                "--method",
+                "euler",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    replay = json.loads((out / "metrics.json").read_text())
+    # the CSV keeps 10 significant digits: the replay matches the closed loop closely
+    assert abs(replay["fault_rmse"][0] - original["fault_rmse"][0]) < 1e-4
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,u1\n0,0\n0.1,0\n")
+    assert main(["estimate", "ex1-constant-s2", "--data", str(bad)]) == 2
+    assert "y1 are missing" in capsys.readouterr().err

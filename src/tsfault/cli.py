@@ -110,6 +110,27 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_estimate(args: argparse.Namespace) -> int:
+    from tsfault.metrics import summarise
+    from tsfault.runner import estimate_recording, write_run
+
+    if _is_config(args.case):
+        from tsfault.config import build_setup
+
+        setup, name = build_setup(Path(args.case)), Path(args.case).stem
+    else:
+        from tsfault.cases import build_case
+
+        setup, name = build_case(args.case), args.case
+    result = estimate_recording(setup, Path(args.data), method=args.method, name=name)
+    metrics = summarise(result, case=f"{name} on {Path(args.data).name}", window=setup.eval_window)
+    _print_metrics(metrics)
+    if args.out:
+        write_run(result, metrics, Path(args.out))
+        print(f"wrote {Path(args.out) / 'metrics.json'} and {Path(args.out) / 'trajectory.csv'}")
+    return 0
+
+
 def _cmd_check(args: argparse.Namespace) -> int:
     from tsfault.config import check_report
 
@@ -254,6 +275,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--every", type=_positive_int, default=1, help="write every N-th sample to the CSV"
     )
     g.set_defaults(fn=_cmd_run)
+
+    e = sub.add_parser(
+        "estimate", help="run a case's or configuration's estimator on recorded data (CSV)"
+    )
+    e.add_argument("case", help="case name or .toml configuration whose estimator to use")
+    e.add_argument(
+        "--data", required=True, help="CSV with columns t, u1.., y1.. (optional x1.., mu1..)"
+    )
+    e.add_argument("--out", help="folder for metrics.json and trajectory.csv")
+    e.add_argument("--method", choices=("euler", "rk4"), default="rk4", help="integration")
+    e.set_defaults(fn=_cmd_estimate)
 
     k = sub.add_parser("check", help="validate a TOML configuration and print what it says")
     k.add_argument("config", help="path of the .toml file")

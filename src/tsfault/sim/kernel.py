@@ -98,6 +98,22 @@ def _fault(t, t_step, fault, mu):
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _interp(table, t0, dt, t, out):
+    """``out`` = the rows of ``table`` (n_d, w) linearly interpolated at ``t`` (clamped)."""
+    n_d = table.shape[0]
+    if n_d == 1:
+        for c in range(out.shape[0]):
+            out[c] = table[0, c]
+        return
+    pos = (t - t0) / dt
+    k = math.floor(pos + 1e-9)
+    k = min(max(k, 0), n_d - 2)
+    w = min(max(pos - k, 0.0), 1.0)
+    for c in range(out.shape[0]):
+        out[c] = (1.0 - w) * table[k, c] + w * table[k + 1, c]
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _held(table, dt_s, t_step):
     if table.shape[0] == 1:
         return 0
@@ -188,8 +204,14 @@ def _rsmo(h, y, u, xh, dxh, A, B, C, K, F, rho, eta, beta, layer, blended, ey, s
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, recon, wk):
-    """Derivative ``ds`` of the augmented state; fills ``rec = [u, y, μ, μ̂]``."""
+def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, recon, data, wk):
+    """Derivative ``ds`` of the augmented state; fills ``rec = [u, y, μ, μ̂]``.
+
+    ``data = (mode, t0, dt, U, Y, X, has_x)``: mode 0 simulates the plant in closed loop;
+    mode 1 runs the estimator on recorded samples (``U`` (n_d, m), ``Y`` (n_d, p) and, if
+    ``has_x``, the recorded states ``X`` (n_d, n) for measured premise variables), linearly
+    interpolated at the stage times; the plant block of ``s`` is then frozen.
+    """
     f_code, f_regs, f_out, h_code, h_regs, h_out = plant
     A, B, C = ts
     c_kind, Kc, c_code, c_regs, c_out, feedback = ctrl
@@ -197,12 +219,18 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
     e_kind, Kobs, use_muhat, n_e, Fs, rho, eta, beta, layer = est
     tau, order = filt
     r_kind, Dinv, Gam, r_code, r_regs, r_out, rel_deg = recon
-    z, nu, h, y, yhat, u, mu, muhat, tmp_n, d, fx, xe, sv, gv, nuv = wk
+    mode, d_t0, d_dt, Ud, Yd, Xd, has_x = data
+    z, nu, h, y, yhat, u, mu, muhat, tmp_n, d, fx, xe, sv, gv, nuv, xd = wk
     L = A.shape[0]
     n = A.shape[1]
     m = B.shape[2]
     p = C.shape[1]
-    x = s[:n]
+    if mode == 1 and has_x == 1:
+        _interp(Xd, d_t0, d_dt, t, xd)
+    else:
+        for b in range(n):
+            xd[b] = s[b]
+    x = xd  # the plant state (simulated, or recorded in data mode)
     xh = s[n : n + n_e]
     # xe: the state estimate x_hat fed to premise, controller and inverse; for the sliding-mode
     # observer it is the sum of the local estimates (34)
@@ -217,12 +245,15 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
         for b in range(n):
             xe[b] = xh[b]
 
-    # measured output y = h(x) + v(t)
-    _put(h_regs, 0, x)
-    tape_run(h_code, h_regs, h_out, y)
-    iv = _held(V, dt_v, t_step)
-    for j in range(p):
-        y[j] += V[iv, j]
+    # measured output y = h(x) + v(t), or the recorded output
+    if mode == 0:
+        _put(h_regs, 0, x)
+        tape_run(h_code, h_regs, h_out, y)
+        iv = _held(V, dt_v, t_step)
+        for j in range(p):
+            y[j] += V[iv, j]
+    else:
+        _interp(Yd, d_t0, d_dt, t, y)
 
     # premise weights (7)-(8)
     if prem[8] == 0 or e_kind == 0:
@@ -230,9 +261,11 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
     else:
         _weights(xe, prem, z, nu, h)
 
-    # controller
+    # controller (the recorded input in data mode)
     xfb = x if feedback == 1 else xe
-    if c_kind == 0:
+    if mode == 1:
+        _interp(Ud, d_t0, d_dt, t, u)
+    elif c_kind == 0:
         _fill(u, 0.0)
     elif c_kind == 1:
         _fill(u, 0.0)
@@ -248,7 +281,10 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
         c_regs[n] = t
         tape_run(c_code, c_regs, c_out, u)
 
-    _fault(t, t_step, fault, mu)
+    if mode == 0:
+        _fault(t, t_step, fault, mu)
+    else:
+        _fill(mu, math.nan)  # unknown in recorded data
 
     # derivative filter (45): d_0 = y, tau w_k' + w_k = d_{k-1}, d_k = w_k'
     off = n + n_e
@@ -354,14 +390,18 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
             nuv,
         )
 
-    # plant (2): x' = f(x, u + mu) + w(t)
-    _put(f_regs, 0, x)
-    for a in range(m):
-        f_regs[n + a] = u[a] + mu[a]
-    tape_run(f_code, f_regs, f_out, fx)
-    iw = _held(W, dt_w, t_step)
-    for r in range(n):
-        ds[r] = fx[r] + W[iw, r]
+    # plant (2): x' = f(x, u + mu) + w(t); frozen in data mode
+    if mode == 0:
+        _put(f_regs, 0, x)
+        for a in range(m):
+            f_regs[n + a] = u[a] + mu[a]
+        tape_run(f_code, f_regs, f_out, fx)
+        iw = _held(W, dt_w, t_step)
+        for r in range(n):
+            ds[r] = fx[r] + W[iw, r]
+    else:
+        for r in range(n):
+            ds[r] = 0.0
 
     _put(rec, 0, u)
     _put(rec, m, y)
@@ -394,11 +434,12 @@ def _work(prem, ts, est, filt):
         np.empty(est[4].shape[1]),
         np.empty(m),
         np.empty(m),
+        np.empty(n),
     )
 
 
 @numba.njit(cache=True, error_model="numpy")
-def evaluate(t, t_step, s, plant, prem, ts, ctrl, fault, noise, est, filt, recon):
+def evaluate(t, t_step, s, plant, prem, ts, ctrl, fault, noise, est, filt, recon, data):
     """One evaluation of the augmented right-hand side: ``(ds (n_s,), rec (3m + p,))``.
 
     For integrators outside the kernel (the implicit reference of
@@ -423,6 +464,7 @@ def evaluate(t, t_step, s, plant, prem, ts, ctrl, fault, noise, est, filt, recon
         est,
         filt,
         recon,
+        data,
         _work(prem, ts, est, filt),
     )
     return ds, rec
@@ -430,8 +472,9 @@ def evaluate(t, t_step, s, plant, prem, ts, ctrl, fault, noise, est, filt, recon
 
 @numba.njit(cache=True, error_model="numpy")
 def run(
-    s0, dt, n_steps, method, stride, bound, plant, prem, ts, ctrl, fault, noise, est, filt, recon
-):
+    s0, dt, n_steps, method, stride, bound, plant, prem, ts, ctrl, fault, noise, est, filt, recon,
+    data,
+):  # fmt: skip
     """Integrate from ``s0``; returns ``(S, R, status, k_fail, i_fail, s_last)``.
 
     ``S`` (n_rec, n_s) augmented states and ``R`` (n_rec, 3m + p) recorded signals at every
@@ -482,6 +525,7 @@ def run(
                 est,
                 filt,
                 recon,
+                data,
                 wk,
             )
             if j == 0 and k % stride == 0:

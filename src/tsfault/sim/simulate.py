@@ -82,10 +82,15 @@ class Prepared:
     controller: object
     s0: np.ndarray
     bound: np.ndarray
-    parts: tuple  # (plant, prem, ts, ctrl, fault, noise, est, filt, recon) kernel tuples
+    parts: tuple  # (plant, prem, ts, ctrl, fault, noise, est, filt, recon, data) kernel tuples
     n_e: int
     order: int
     switch_times: tuple[float, ...]
+
+
+def closed_loop_data(n: int, m: int, p: int) -> tuple:
+    """The kernel's ``data`` tuple for a closed-loop simulation (mode 0, no recorded data)."""
+    return (0, 0.0, 1.0, np.zeros((1, m)), np.zeros((1, p)), np.zeros((1, n)), 0)
 
 
 def prepare(
@@ -132,6 +137,7 @@ def prepare(
         est,
         filt,
         recon,
+        closed_loop_data(n, m, p),
     )
     return Prepared(
         plant, scenario, estimator, controller, s0, bound, parts, n_e, order, tuple(switches)

@@ -1,0 +1,131 @@
+"""Run an estimator on recorded data: the user's own (t, u, y), no plant simulation.
+
+The estimator (any of the observers, with its derivative filter and fault reconstruction) is
+integrated by the same compiled kernel as a simulation, in its *data* mode: the input ``u`` and
+the output ``y`` are the recorded samples, linearly interpolated at the integrator's stage
+times (exact at the samples, so Euler on the sample grid sees exactly the recorded values).
+Premise variables that the estimator takes from the measured state (``premise_source =
+"state"``) need the recorded states ``x``; otherwise build it with ``"estimate"``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from tsfault.errors import InvalidValueError, ShapeError
+from tsfault.model.plant import NonlinearPlant
+from tsfault.sim import kernel
+from tsfault.sim.result import SimulationResult
+from tsfault.sim.simulate import METHODS, Scenario, failure_message, package, prepare
+
+
+def _table(name: str, values, n_t: int, width: int) -> np.ndarray:
+    arr = np.asarray(values, dtype=float)
+    if arr.ndim == 1 and width == 1:
+        arr = arr[:, None]
+    if arr.shape != (n_t, width):
+        raise ShapeError(f"{name} has shape {arr.shape}; expected ({n_t}, {width})")
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise InvalidValueError(f"{name} has a non-finite value at sample {bad[0]}")
+    return np.ascontiguousarray(arr)
+
+
+def estimate_from_data(
+    plant: NonlinearPlant,
+    estimator,
+    t,
+    u,
+    y,
+    *,
+    x=None,
+    mu=None,
+    xhat0=None,
+    method: str = "rk4",
+    bound: float = 1e8,
+) -> SimulationResult:
+    """Estimate ``x̂`` and ``μ̂`` from recorded ``u`` (n_t, m) and ``y`` (n_t, p) at times ``t``.
+
+    ``t`` (n_t,) must be uniformly spaced (the integration step is its spacing). ``x``
+    (n_t, n), optional, are recorded states for measured premise variables; ``mu`` (n_t, m),
+    optional, a known fault to compare with (it is only copied into the result). The result's
+    ``x`` and ``mu`` are NaN where not given.
+    """
+    if estimator is None:
+        raise InvalidValueError("estimate_from_data needs an estimator")
+    tt = np.asarray(t, dtype=float).reshape(-1)
+    if tt.shape[0] < 2 or not np.all(np.isfinite(tt)):
+        raise InvalidValueError("t must hold at least two finite sample times")
+    steps = np.diff(tt)
+    dt = float(steps.mean())
+    if not (dt > 0 and np.allclose(steps, dt, rtol=1e-6, atol=1e-12)):
+        raise InvalidValueError(
+            f"t must be uniformly spaced and increasing; steps range over "
+            f"[{steps.min():.6g}, {steps.max():.6g}]"
+        )
+    n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
+    n_t = tt.shape[0]
+    U = _table("u", u, n_t, m)
+    Y = _table("y", y, n_t, p)
+    X = None if x is None else _table("x", x, n_t, n)
+    if X is None and getattr(estimator, "premise_source", "estimate") == "state":
+        model = getattr(estimator, "model", None)
+        if model is not None and model.n_rules > 1:
+            raise InvalidValueError(
+                "the estimator takes its premise variables from the measured state "
+                "(premise_source='state'); give the recorded states x=, or build the "
+                "estimator with premise_source='estimate'"
+            )
+    if method not in METHODS:
+        raise InvalidValueError(f"method = {method!r}; expected one of {sorted(METHODS)}")
+    scenario = Scenario(
+        x0=tuple(X[0]) if X is not None else (0.0,) * n,
+        t_final=(n_t - 1) * dt,
+        dt=dt,
+        method=method,
+        bound=bound,
+        name="recorded data",
+    )
+    prep = prepare(plant, scenario, estimator=estimator, xhat0=xhat0)
+    order = prep.order
+    s0 = prep.s0.copy()
+    if order:  # the filter starts at rest on the first recorded output
+        s0[n + prep.n_e :: order] = Y[0]
+    data = (1, float(tt[0]), dt, U, Y, X if X is not None else np.zeros((1, n)), int(X is not None))
+    parts = (*prep.parts[:-1], data)
+    prep = replace(prep, s0=s0, parts=parts)
+    t0 = time.perf_counter()
+    S, R, status, k_fail, i_fail, s_last = kernel.run(
+        prep.s0, dt, n_t - 1, METHODS[method], 1, prep.bound, *parts
+    )
+    wall = time.perf_counter() - t0
+    keep = S.shape[0]
+    message, t_fail = "", None
+    if status != kernel.STATUS_OK:
+        keep = k_fail
+        t_fail = float(tt[0] + k_fail * dt)
+        message = failure_message(prep, status, i_fail, s_last, t_fail)
+    times = tt[:keep]
+    S, R = S[:keep], R[:keep]
+    if X is not None:
+        S[:, :n] = X[:keep]
+    else:
+        S[:, :n] = math.nan
+    if mu is not None:
+        R[:, m + p : 2 * m + p] = _table("mu", mu, n_t, m)[:keep]
+    return package(
+        prep,
+        times,
+        S,
+        R,
+        status=status,
+        message=message,
+        diverged_at=t_fail,
+        offending=None,
+        wall=wall,
+        method=method,
+    )
