@@ -70,3 +70,33 @@ def test_bad_recordings_are_refused():
     y[7, 0] = np.nan
     with pytest.raises(InvalidValueError, match="non-finite value at sample 7"):
         estimate_from_data(setup.plant, setup.estimator, r.t, r.u, y, x=r.x)
+
+
+@pytest.mark.parametrize("method", ["euler", "rk4"])
+def test_online_steps_match_the_batch_estimate(method):
+    from tsfault.sim.online import OnlineEstimator
+
+    setup, r = _closed_loop("ex2-s2-paper-gains", "euler", t_final=1.0)
+    batch = estimate_from_data(
+        setup.plant, setup.estimator, r.t, r.u, r.y, x=r.x, xhat0=setup.xhat0, method=method
+    )
+    online = OnlineEstimator(
+        setup.plant, setup.estimator, dt=setup.scenario.dt, xhat0=setup.xhat0, method=method
+    )
+    rows = [online.step(r.u[k], r.y[k], x=r.x[k]) for k in range(0, r.t.shape[0], 1)]
+    xhat = np.array([a for a, _ in rows])
+    muhat = np.array([b for _, b in rows])
+    np.testing.assert_allclose(xhat, batch.xhat, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(muhat, batch.muhat, rtol=0, atol=1e-6)
+    assert online.k == r.t.shape[0] - 1
+
+
+def test_online_estimator_refuses_bad_samples():
+    from tsfault.sim.online import OnlineEstimator
+
+    setup = build_case("ex2-s2-paper-gains")
+    online = OnlineEstimator(setup.plant, setup.estimator, dt=1e-3, xhat0=setup.xhat0)
+    with pytest.raises(InvalidValueError, match="pass x="):
+        online.step([0.0, 0.0], [1.0, 1.0])
+    with pytest.raises(ShapeError, match=r"y has shape \(3,\); expected \(2,\)"):
+        online.step([0.0, 0.0], [1.0, 1.0, 1.0], x=[1, 1, 0, 0])

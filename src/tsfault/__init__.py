@@ -13,7 +13,9 @@ Design: :func:`design_observer_gains`, :func:`check_gains`, :func:`check_theorem
 Estimators and controllers: :class:`TSLuenbergerObserver`, :class:`SlidingModeObserver`
 (strategy 1), :class:`NonlinearInverseObserver`, :class:`TSInverseObserver` (strategy 2),
 :class:`PDCController`, :class:`ExpressionController`, :func:`backstepping_tracking_law`.
-Simulation: :class:`Scenario`, :func:`simulate`, :func:`simulate_stiff`, :class:`FaultProfile`,
+Simulation: :class:`Scenario`, :func:`simulate`, :func:`simulate_stiff`,
+:func:`estimate_from_data` (recorded data), :class:`OnlineEstimator` (per sample),
+:class:`FaultProfile`,
 :class:`FaultTerm`, :class:`NoiseSpec`, :class:`SimulationResult`, :func:`summarise`.
 Cases and configurations: :func:`build_case`, :func:`all_cases`, :func:`load_config`,
 :func:`run_config`, :func:`reproduce`.
@@ -54,6 +56,8 @@ _API = {
     "Scenario": "tsfault.sim.simulate",
     "simulate": "tsfault.sim.simulate",
     "simulate_stiff": "tsfault.sim.implicit",
+    "estimate_from_data": "tsfault.sim.estimate",
+    "OnlineEstimator": "tsfault.sim.online",
     "FaultProfile": "tsfault.sim.signals",
     "FaultTerm": "tsfault.sim.signals",
     "NoiseSpec": "tsfault.sim.signals",
