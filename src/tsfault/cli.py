@@ -190,6 +190,30 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    from tsfault.io import write_json
+    from tsfault.studies import mc_statistics, monte_carlo
+
+    rows = monte_carlo(
+        args.case,
+        runs=args.runs,
+        noise_power=args.noise_power,
+        x0_spread=args.x0_spread,
+        seed=args.seed,
+        jobs=args.jobs,
+        progress=_progress,
+    )
+    st = mc_statistics(rows)
+    print(f"case {args.case}: {st['runs']} runs, {st['diverged']} diverged")
+    if st["evaluated"]:
+        for key in ("mean", "std", "p5", "p50", "p95"):
+            print(f"  fault rmse {key:<4} {_fmt(st.get('fault_rmse_' + key))}")
+    if args.out:
+        path = write_json({"statistics": st, "runs": rows}, Path(args.out) / "montecarlo.json")
+        print(f"wrote {path}")
+    return 0
+
+
 def _float_list(text: str) -> list[float]:
     try:
         values = [float(v) for v in text.split(",") if v.strip()]
@@ -257,6 +281,26 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--seeds", type=_positive_int, default=1, help="seeds per point (default 1)")
     w.add_argument("--out", help="folder for sweep.json")
     w.set_defaults(fn=_cmd_sweep)
+
+    mc = sub.add_parser("montecarlo", help="fault RMSE statistics over noise and x0 draws")
+    mc.add_argument("case", help="case name (see `tsfault cases`)")
+    mc.add_argument("--runs", type=_positive_int, default=100, help="number of runs (100)")
+    mc.add_argument("--noise-power", type=_nonnegative_float, help="replace the case's noise")
+    mc.add_argument(
+        "--x0-spread",
+        type=_nonnegative_float,
+        default=0.0,
+        help="draw x0 uniformly within +- this of the case's x0 (default 0)",
+    )
+    mc.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
+    mc.add_argument(
+        "--jobs",
+        type=_positive_int,
+        default=min(2, os.cpu_count() or 1),
+        help="worker processes (default: min(2, CPUs))",
+    )
+    mc.add_argument("--out", help="folder for montecarlo.json")
+    mc.set_defaults(fn=_cmd_montecarlo)
 
     d = sub.add_parser(
         "design", help="print the observer gains and their certificate (case or TOML file)"

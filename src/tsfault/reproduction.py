@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import datetime as _dt
-import multiprocessing as mp
+import functools
 import platform
 import textwrap
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -16,11 +15,10 @@ from typing import Any
 from tsfault import __version__
 from tsfault.cases import all_cases, build_case, get_case
 from tsfault.claims import evaluate_claims
-from tsfault.errors import InvalidValueError
 from tsfault.io import write_json
 from tsfault.plotting import plot_fault_estimate, plot_state_errors, plot_states
 from tsfault.report import Claim, write_report
-from tsfault.runner import run_setup, write_run
+from tsfault.runner import parallel_map, run_setup, write_run
 
 UNITS = {
     1: {"labels": ["x1", "x2"], "units": ["", ""], "fault": ""},
@@ -103,9 +101,8 @@ def run_one(name: str, out: Path, *, every: int = 10, figures: bool = True) -> t
     return metrics, figs
 
 
-def _tick(ticks) -> None:
-    if ticks is not None:
-        next(ticks, None)
+def _run_named(name: str, *, out: Path, every: int) -> tuple[dict, list]:
+    return run_one(name, out / name, every=every)
 
 
 def reproduce(
@@ -126,26 +123,11 @@ def reproduce(
     names = list(cases) if cases else [c.name for c in all_cases()]
     for name in names:
         get_case(name)  # fail fast on an unknown name, before any work
-    if not (isinstance(jobs, int) and jobs >= 1):
-        raise InvalidValueError(f"jobs = {jobs!r}; expected an integer >= 1")
-    results: dict[str, tuple[dict, list]] = {}
-    ticks = iter(progress(range(len(names)))) if progress else None
-    first, rest = names[:1], names[1:]
-    for name in first:
-        results[name] = run_one(name, out / name, every=every)
-        _tick(ticks)
-    if jobs > 1 and len(rest) > 1 and "fork" in mp.get_all_start_methods():
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("fork")) as pool:
-            futures = {pool.submit(run_one, n, out / n, every=every): n for n in rest}
-            for fut in as_completed(futures):
-                results[futures[fut]] = fut.result()
-                _tick(ticks)
-    else:
-        for name in rest:
-            results[name] = run_one(name, out / name, every=every)
-            _tick(ticks)
-    summary = [results[n][0] for n in names]
-    figures = {n: results[n][1] for n in names}
+    results = parallel_map(
+        functools.partial(_run_named, out=out, every=every), names, jobs=jobs, progress=progress
+    )
+    summary = [metrics for metrics, _figs in results]
+    figures = {n: figs for n, (_m, figs) in zip(names, results, strict=True)}
     write_json(summary, out / "summary.json")
     claims = evaluate_claims({m["case"]: m for m in summary})
     report = write_report(

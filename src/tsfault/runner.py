@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import multiprocessing as mp
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -89,3 +92,44 @@ def estimate_recording(
         xhat0=setup.xhat0,
         method=method,
     )
+
+
+def parallel_map(
+    fn: Callable,
+    items: Sequence,
+    *,
+    jobs: int = 1,
+    progress: Callable[[Iterable], Iterable] | None = None,
+) -> list:
+    """``[fn(item) for item in items]``, in order, with ``jobs`` forked worker processes.
+
+    The first item runs in this process, so the compiled kernel is compiled (or loaded) once
+    and inherited by the forked workers; where ``fork`` is unavailable everything runs here.
+    ``progress`` wraps an iterable (a progress bar) and is advanced once per finished item.
+    """
+    if not (isinstance(jobs, int) and jobs >= 1):
+        raise InvalidValueError(f"jobs = {jobs!r}; expected an integer >= 1")
+    items = list(items)
+    results: list = [None] * len(items)
+    ticks = iter(progress(range(len(items)))) if progress else None
+
+    def tick() -> None:
+        if ticks is not None:
+            next(ticks, None)
+
+    if not items:
+        return results
+    results[0] = fn(items[0])
+    tick()
+    rest = range(1, len(items))
+    if jobs > 1 and len(rest) > 1 and "fork" in mp.get_all_start_methods():
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("fork")) as pool:
+            futures = {pool.submit(fn, items[i]): i for i in rest}
+            for fut in as_completed(futures):
+                results[futures[fut]] = fut.result()
+                tick()
+    else:
+        for i in rest:
+            results[i] = fn(items[i])
+            tick()
+    return results

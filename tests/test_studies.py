@@ -1,0 +1,43 @@
+"""Monte Carlo studies: reproducible, statistics computed correctly, runs repeatable alone."""
+
+import numpy as np
+import pytest
+
+from tsfault.cases import build_case
+from tsfault.errors import InvalidValueError
+from tsfault.runner import run_setup
+from tsfault.studies import mc_statistics, monte_carlo
+
+
+def test_monte_carlo_is_reproducible_and_each_run_repeats_alone():
+    kw = {"runs": 4, "seed": 3, "t_final": 5.0, "x0_spread": 0.05}
+    a = monte_carlo("ex1-constant-s2-noise", **kw)
+    b = monte_carlo("ex1-constant-s2-noise", jobs=2, **kw)
+    assert [r["fault_rmse"] for r in a] == [r["fault_rmse"] for r in b]
+    assert len({r["seed"] for r in a}) == 4  # independent noise realisations
+    # any run can be repeated from what it recorded
+    r = a[2]
+    setup = build_case("ex1-constant-s2-noise", seed=r["seed"], t_final=5.0)
+    from dataclasses import replace
+
+    x0 = tuple(v + d for v, d in zip(setup.scenario.x0, r["x0_offset"], strict=True))
+    again = run_setup(
+        replace(setup, scenario=replace(setup.scenario, x0=x0)), case="ex1-constant-s2-noise"
+    )[1]
+    assert again["fault_rmse"] == r["fault_rmse"]
+
+
+def test_statistics_against_numpy():
+    rows = [{"diverged": False, "fault_rmse": [v, 2 * v]} for v in (0.1, 0.2, 0.4, 0.8)]
+    rows.append({"diverged": True, "fault_rmse": None})
+    st = mc_statistics(rows)
+    assert st["runs"] == 5 and st["diverged"] == 1 and st["evaluated"] == 4
+    v = np.array([0.1, 0.2, 0.4, 0.8])
+    np.testing.assert_allclose(st["fault_rmse_mean"], [v.mean(), 2 * v.mean()])
+    np.testing.assert_allclose(st["fault_rmse_std"][0], np.std(v, ddof=1))
+    np.testing.assert_allclose(st["fault_rmse_p50"][0], np.median(v))
+
+
+def test_a_deterministic_study_is_refused():
+    with pytest.raises(InvalidValueError, match="every run would be identical"):
+        monte_carlo("ex1-constant-s2", runs=3)
