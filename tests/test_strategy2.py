@@ -69,3 +69,33 @@ def test_shorter_filter_time_constant_tracks_derivatives_better():
         r = _run(setup)
         errs.append(max(summarise(r, case="ex2-s2")["fault_rmse"]))
     assert errs[1] < errs[0]
+
+
+def test_the_nonlinear_observer_uses_its_own_model_not_the_plant():
+    from tsfault.errors import NotApplicableError
+
+    setup = build_case("ex2-s2-paper-gains", t_final=6.0)
+    matched = max(summarise(_run(setup), case="m")["fault_rmse"])
+    heavier = replace(setup.plant, params={**setup.plant.params, "m2": 1.2})
+    r = simulate(
+        heavier,
+        setup.scenario,
+        estimator=setup.estimator,
+        controller=setup.controller,
+        xhat0=setup.xhat0,
+    )
+    mismatched = max(summarise(r, case="mm")["fault_rmse"])
+    # the estimator keeps its nominal inertia: the reconstructed torque is off by ΔM q''
+    assert r.status == "ok" and mismatched > 10 * matched
+    import sympy as sp
+
+    new = sp.symbols("a1:5")
+    sub = dict(zip(setup.plant.states, new, strict=True))
+    other = replace(
+        setup.plant,
+        states=new,
+        f=tuple(e.subs(sub) for e in setup.plant.f),
+        h=tuple(e.subs(sub) for e in setup.plant.h),
+    )
+    with pytest.raises(NotApplicableError, match="has states"):
+        simulate(setup.plant, setup.scenario, estimator=replace(setup.estimator, plant=other))

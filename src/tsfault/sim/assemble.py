@@ -143,7 +143,8 @@ def estimator_tuples(estimator, plant: NonlinearPlant) -> tuple[tuple, tuple, tu
         np.zeros(p, dtype=np.int64),
     )
     filt_none = (1.0, 0)
-    smo_none = (np.zeros((1, 1, p)), np.zeros(1), 0.0, 1.0, 0.0)
+    model = plant_tuple(plant)  # the estimator's model of f and h: the plant's own by default
+    smo_none = (np.zeros((1, 1, p)), np.zeros(1), 0.0, 1.0, 0.0, *model)
     if estimator is None:
         return (0, np.zeros((1, n, p)), False, 0, *smo_none), filt_none, recon_none, 0
     if isinstance(estimator, TSLuenbergerObserver):
@@ -157,10 +158,17 @@ def estimator_tuples(estimator, plant: NonlinearPlant) -> tuple[tuple, tuple, tu
         return (1, _w(estimator.gains), True, n, *smo_none), filt, recon, n
     if isinstance(estimator, NonlinearInverseObserver):
         check_model_matches_plant(estimator.model, plant)
-        if estimator.plant is not plant and estimator.plant != plant:
+        own = estimator.plant
+        if (own.state_names, own.input_names, own.n_outputs) != (
+            plant.state_names,
+            plant.input_names,
+            plant.n_outputs,
+        ):
             raise NotApplicableError(
-                f"the nonlinear observer was built for plant {estimator.plant.name!r}, "
-                f"not for {plant.name!r}"
+                f"the nonlinear observer's model {own.name!r} has states {own.state_names}, "
+                f"inputs {own.input_names} and {own.n_outputs} output(s); the plant "
+                f"{plant.name!r} has {plant.state_names}, {plant.input_names} and "
+                f"{plant.n_outputs}"
             )
         inv = estimator.inverse
         recon = (
@@ -170,7 +178,8 @@ def estimator_tuples(estimator, plant: NonlinearPlant) -> tuple[tuple, tuple, tu
             *tape_tuple(inv.tape()),
             _w(inv.relative_degree, np.int64),
         )
-        return (2, _w(estimator.gains), True, n, *smo_none), filt, recon, n
+        smo_own = (*smo_none[:5], *plant_tuple(own))  # its own model, not the plant's
+        return (2, _w(estimator.gains), True, n, *smo_own), filt, recon, n
     if isinstance(estimator, SlidingModeObserver):
         check_model_matches_plant(estimator.model, plant)
         inv = estimator.inverse
@@ -187,6 +196,7 @@ def estimator_tuples(estimator, plant: NonlinearPlant) -> tuple[tuple, tuple, tu
             float(estimator.eta),
             float(estimator.beta),
             float(estimator.boundary_layer),
+            *model,
         )
         n_e = estimator.n_local
         kind = 3 if estimator.local else 4

@@ -25,7 +25,8 @@ The component groups are tuples (numba heterogeneous tuples), unpacked once per 
     ``[x_fb, t]``. ``feedback`` 0: ``x_fb = x̂``, 1: ``x_fb = x``.
 ``fault = (kinds, chans, par)``: see :meth:`tsfault.sim.signals.FaultProfile.arrays`.
 ``noise = (W, V, dt_w, dt_v)``: held process noise (n_w, n_x) and measurement noise (n_v, p).
-``est = (kind, Kobs, use_muhat, n_e, F, rho, eta, beta, layer)``: kind 0: none; 1: T–S
+``est = (kind, Kobs, use_muhat, n_e, F, rho, eta, beta, layer, *model)``, ``model`` the
+    estimator's own ``f`` and ``h`` tapes (six arrays, as in ``plant``): kind 0: none; 1: T–S
     Luenberger observer
     ``x̂' = Σ h_i [A_i x̂ + B_i u − K_i (ŷ − y) (+ B_i μ̂)]``, ``ŷ = Σ h_i C_i x̂`` ((52) with
     ``use_muhat``); 2: the nonlinear form of Remark 4,
@@ -216,7 +217,7 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
     A, B, C = ts
     c_kind, Kc, c_code, c_regs, c_out, feedback = ctrl
     W, V, dt_w, dt_v = noise
-    e_kind, Kobs, use_muhat, n_e, Fs, rho, eta, beta, layer = est
+    e_kind, Kobs, use_muhat, n_e, Fs, rho, eta, beta, layer = est[:9]
     tau, order = filt
     r_kind, Dinv, Gam, r_code, r_regs, r_out, rel_deg = recon
     mode, d_t0, d_dt, Ud, Yd, Xd, has_x = data
@@ -349,17 +350,20 @@ def _rhs(t, t_step, s, ds, rec, plant, prem, ts, ctrl, fault, noise, est, filt, 
                     acc += h[i] * ai
             ds[n + r] = acc
     elif e_kind == 2:
-        # Remark 4: x_hat' = f(x_hat, u + mu_hat) - sum_i h_i K_i (y_hat - y), y_hat = h(x_hat)
+        # Remark 4: x_hat' = f(x_hat, u + mu_hat) - sum_i h_i K_i (y_hat - y), y_hat = h(x_hat),
+        # with the estimator's own model of f and h (est[9:15]), which may differ from the plant
+        ef_regs = est[10]
+        eh_regs = est[13]
         for b in range(n):
-            h_regs[b] = xh[b]
-        tape_run(h_code, h_regs, h_out, yhat)
+            eh_regs[b] = xh[b]
+        tape_run(est[12], eh_regs, est[14], yhat)
         for jj in range(p):
             yhat[jj] -= y[jj]
         for b in range(n):
-            f_regs[b] = xh[b]
+            ef_regs[b] = xh[b]
         for a in range(m):
-            f_regs[n + a] = u[a] + (muhat[a] if use_muhat else 0.0)
-        tape_run(f_code, f_regs, f_out, fx)
+            ef_regs[n + a] = u[a] + (muhat[a] if use_muhat else 0.0)
+        tape_run(est[9], ef_regs, est[11], fx)
         for r in range(n):
             acc = fx[r]
             for i in range(L):
