@@ -41,3 +41,13 @@ def test_statistics_against_numpy():
 def test_a_deterministic_study_is_refused():
     with pytest.raises(InvalidValueError, match="every run would be identical"):
         monte_carlo("ex1-constant-s2", runs=3)
+
+
+def test_parameter_spread_changes_the_plant_not_the_estimator():
+    rows = monte_carlo("ex2-s2-paper-gains", runs=3, param_spread={"m2": 0.2}, t_final=5.0)
+    masses = [r["params"]["m2"] for r in rows]
+    assert all(0.8 <= m <= 1.2 for m in masses) and len(set(masses)) == 3
+    # a heavier or lighter link than the estimator's nominal model biases the fault estimate
+    assert all(max(r["fault_rmse"]) > 0.05 for r in rows)
+    with pytest.raises(InvalidValueError, match="not a parameter"):
+        monte_carlo("ex2-s2-paper-gains", runs=2, param_spread={"mass": 0.1})

@@ -199,6 +199,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         runs=args.runs,
         noise_power=args.noise_power,
         x0_spread=args.x0_spread,
+        param_spread=dict(args.param_spread or []),
         seed=args.seed,
         jobs=args.jobs,
         progress=_progress,
@@ -212,6 +213,16 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         path = write_json({"statistics": st, "runs": rows}, Path(args.out) / "montecarlo.json")
         print(f"wrote {path}")
     return 0
+
+
+def _name_value(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    try:
+        if not sep or not name.strip():
+            raise ValueError
+        return name.strip(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=NUMBER, e.g. m2=0.1") from None
 
 
 def _float_list(text: str) -> list[float]:
@@ -291,6 +302,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=_nonnegative_float,
         default=0.0,
         help="draw x0 uniformly within +- this of the case's x0 (default 0)",
+    )
+    mc.add_argument(
+        "--param-spread",
+        type=_name_value,
+        action="append",
+        metavar="NAME=REL",
+        help="draw the plant parameter NAME within +- REL of nominal (repeatable); the "
+        "estimator keeps the nominal model",
     )
     mc.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
     mc.add_argument(

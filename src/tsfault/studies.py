@@ -62,6 +62,7 @@ def monte_carlo(
     runs: int,
     noise_power: float | None = None,
     x0_spread: float = 0.0,
+    param_spread: dict[str, float] | None = None,
     seed: int = 0,
     t_final: float | None = None,
     jobs: int = 1,
@@ -69,19 +70,32 @@ def monte_carlo(
 ) -> list[dict[str, Any]]:
     """``runs`` independent runs of ``case``: a fresh noise realisation each (noise power
     ``noise_power``, or the case's own noise) and, with ``x0_spread > 0``, an initial state
-    drawn uniformly within ``± x0_spread`` of the case's ``x0``. One metrics dict per run,
-    in order; every run's seed and offset is recorded, so any run can be repeated alone.
+    drawn uniformly within ``± x0_spread`` of the case's ``x0``; with ``param_spread``
+    (``{name: relative spread}``) the *plant's* parameters drawn uniformly within
+    ``± spread · nominal`` while the estimator keeps its nominal model (a model-mismatch
+    study). One metrics dict per run, in order; every run's seed, offset and parameters are
+    recorded, so any run can be repeated alone.
     """
     if not (isinstance(runs, int) and runs >= 1):
         raise InvalidValueError(f"runs = {runs!r}; expected an integer >= 1")
     if not (np.isfinite(x0_spread) and x0_spread >= 0):
         raise InvalidValueError(f"x0_spread = {x0_spread!r}; expected a finite value >= 0")
     probe = build_case(case, noise_power=noise_power, t_final=t_final)
+    spread = dict(param_spread or {})
+    nominal = probe.plant.params
+    for name, rel in spread.items():
+        if name not in nominal:
+            raise InvalidValueError(
+                f"param_spread names {name!r}, not a parameter of {probe.plant.name!r} "
+                f"(parameters: {', '.join(sorted(nominal)) or 'none'})"
+            )
+        if not (np.isfinite(rel) and 0 <= rel < 1):
+            raise InvalidValueError(f"param_spread[{name!r}] = {rel!r}; expected 0 <= spread < 1")
     noisy = probe.scenario.process_noise is not None and probe.scenario.process_noise.power > 0
-    if not noisy and x0_spread == 0:
+    if not noisy and x0_spread == 0 and not any(spread.values()):
         raise InvalidValueError(
-            f"case {case!r} is noise-free and x0_spread is 0: every run would be identical; "
-            "give a noise power or an initial-state spread"
+            f"case {case!r} is noise-free and nothing is drawn: every run would be identical; "
+            "give a noise power, an initial-state spread or a parameter spread"
         )
     rng = np.random.default_rng(seed)
     n = probe.plant.n_states
@@ -89,18 +103,28 @@ def monte_carlo(
     offsets = (
         rng.uniform(-x0_spread, x0_spread, size=(runs, n)) if x0_spread else np.zeros((runs, n))
     )
-    items = [(int(s), tuple(float(v) for v in o)) for s, o in zip(seeds, offsets, strict=True)]
+    draws = [
+        {k: float(nominal[k] * (1 + rng.uniform(-r, r))) for k, r in sorted(spread.items())}
+        for _ in range(runs)
+    ]
+    items = [
+        (int(s), tuple(float(v) for v in o), d)
+        for s, o, d in zip(seeds, offsets, draws, strict=True)
+    ]
     run = functools.partial(_mc_run, case=case, noise_power=noise_power, t_final=t_final)
     return parallel_map(run, items, jobs=jobs, progress=progress)
 
 
 def _mc_run(item, *, case: str, noise_power: float | None, t_final: float | None) -> dict[str, Any]:
-    seed, offset = item
+    seed, offset, params = item
     setup = build_case(case, noise_power=noise_power, seed=seed, t_final=t_final)
     if any(offset):
         x0 = tuple(a + b for a, b in zip(setup.scenario.x0, offset, strict=True))
         setup = replace(setup, scenario=replace(setup.scenario, x0=x0))
-    return run_setup(setup, case=case, extra={"x0_offset": list(offset)})[1]
+    if params:  # the plant changes; the estimator keeps its nominal model
+        plant = replace(setup.plant, params={**setup.plant.params, **params})
+        setup = replace(setup, plant=plant)
+    return run_setup(setup, case=case, extra={"x0_offset": list(offset), "params": params})[1]
 
 
 def mc_statistics(rows: list[dict[str, Any]]) -> dict[str, Any]:
