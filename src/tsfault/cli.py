@@ -259,14 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("simulate", help="run one built-in case")
     s.add_argument("case", help="case name (see `tsfault cases`)")
-    s.add_argument("--out", help="folder for metrics.json and trajectory.csv")
-    s.add_argument("--dt", type=_positive_float, help="fixed step in seconds (default 1e-4)")
-    s.add_argument("--t-final", type=_positive_float, help="horizon in seconds (default 10)")
-    s.add_argument("--seed", type=int, help="seed of the noise generator")
-    s.add_argument("--method", choices=("euler", "rk4", "radau"), help="integration method")
-    s.add_argument(
-        "--every", type=_positive_int, default=1, help="write every N-th sample to the CSV"
-    )
+    _add_run_options(s, what="default: the case's")
     s.add_argument(
         "--noise-power",
         type=_nonnegative_float,
@@ -312,12 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
         "estimator keeps the nominal model",
     )
     mc.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
-    mc.add_argument(
-        "--jobs",
-        type=_positive_int,
-        default=min(2, os.cpu_count() or 1),
-        help="worker processes (default: min(2, CPUs))",
-    )
+    _add_jobs(mc)
     mc.add_argument("--out", help="folder for montecarlo.json")
     mc.set_defaults(fn=_cmd_montecarlo)
 
@@ -329,14 +317,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     g = sub.add_parser("run", help="run a TOML configuration (your own plant)")
     g.add_argument("config", help="path of the .toml file (see examples/README.md)")
-    g.add_argument("--out", help="folder for metrics.json and trajectory.csv")
-    g.add_argument("--dt", type=_positive_float, help="override [simulation] dt")
-    g.add_argument("--t-final", type=_positive_float, help="override [simulation] t_final")
-    g.add_argument("--seed", type=int, help="override [simulation] seed")
-    g.add_argument("--method", choices=("euler", "rk4", "radau"), help="override the method")
-    g.add_argument(
-        "--every", type=_positive_int, default=1, help="write every N-th sample to the CSV"
-    )
+    _add_run_options(g, what="overrides [simulation]")
     g.set_defaults(fn=_cmd_run)
 
     e = sub.add_parser(
@@ -363,44 +344,57 @@ def build_parser() -> argparse.ArgumentParser:
         default=10,
         help="write every N-th sample to each trajectory.csv (default 10: 1 ms at dt = 1e-4)",
     )
-    r.add_argument(
+    _add_jobs(r)
+    r.set_defaults(fn=_cmd_reproduce)
+    return p
+
+
+def _number(text: str, *, kind, strict: bool, what: str):
+    """Parse ``text`` as ``kind`` that is finite and > 0 (``strict``) or >= 0."""
+    try:
+        v = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+    if not (v > 0 if strict else v >= 0) or v == float("inf"):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} must be a finite {what} {'>' if strict else '>='} 0"
+        )
+    return v
+
+
+def _positive_float(text: str) -> float:
+    return _number(text, kind=float, strict=True, what="number")
+
+
+def _nonnegative_float(text: str) -> float:
+    return _number(text, kind=float, strict=False, what="number")
+
+
+def _positive_int(text: str) -> int:
+    return _number(text, kind=int, strict=True, what="integer")
+
+
+def _add_run_options(parser: argparse.ArgumentParser, *, what: str) -> None:
+    """The options that ``simulate`` and ``run`` share; ``what`` says what they override."""
+    parser.add_argument("--out", help="folder for metrics.json and trajectory.csv")
+    parser.add_argument("--dt", type=_positive_float, help=f"fixed step in seconds ({what})")
+    parser.add_argument("--t-final", type=_positive_float, help=f"horizon in seconds ({what})")
+    parser.add_argument("--seed", type=int, help=f"seed of the noise generator ({what})")
+    parser.add_argument(
+        "--method", choices=("euler", "rk4", "radau"), help=f"integration method ({what})"
+    )
+    parser.add_argument(
+        "--every", type=_positive_int, default=1, help="write every N-th sample to the CSV"
+    )
+
+
+def _add_jobs(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
         "--jobs",
         type=_positive_int,
         default=min(2, os.cpu_count() or 1),
         help="worker processes (default: min(2, CPUs))",
     )
-    r.set_defaults(fn=_cmd_reproduce)
-    return p
-
-
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not v > 0 or v == float("inf"):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
-    return v
-
-
-def _nonnegative_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not v >= 0 or v == float("inf"):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
-    return v
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be an integer >= 1")
-    return v
 
 
 def main(argv: list[str] | None = None) -> int:
