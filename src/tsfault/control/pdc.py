@@ -11,10 +11,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+import numba
 import numpy as np
 import sympy as sp
 
-from tsfault.errors import ExpressionError, InvalidValueError
+from tsfault.errors import ExpressionError, InvalidValueError, NotApplicableError, ShapeError
+from tsfault.model.codegen import CodeWriter
+from tsfault.model.tape import compile_tape
 
 Feedback = Literal["estimate", "state"]
 
@@ -22,6 +25,21 @@ Feedback = Literal["estimate", "state"]
 def _check_feedback(feedback: str) -> None:
     if feedback not in ("estimate", "state"):
         raise InvalidValueError(f"feedback = {feedback!r}; expected 'estimate' or 'state'")
+
+
+@numba.njit(cache=True, error_model="numpy")
+def pdc_into(h, K, xfb, u):  # pragma: no cover - compiled
+    """``u = Σ_i h_i K_i x_fb``; rules with ``h_i = 0`` skipped."""
+    L, m, n = K.shape
+    for a in range(m):
+        u[a] = 0.0
+    for i in range(L):
+        if h[i] > 0.0:
+            for a in range(m):
+                acc = 0.0
+                for b in range(n):
+                    acc += K[i, a, b] * xfb[b]
+                u[a] += h[i] * acc
 
 
 @dataclass(frozen=True)
@@ -42,6 +60,18 @@ class PDCController:
         g.setflags(write=False)
         object.__setattr__(self, "gains", g)
         _check_feedback(self.feedback)
+
+    def emit(self, w: CodeWriter, plant, model, xfb: str, h: str, u: str) -> None:
+        """Source of ``u`` from the feedback state ``xfb`` and the weights ``h``."""
+        n, m = plant.n_states, plant.n_inputs
+        if model is None:
+            raise NotApplicableError("a PDC controller needs a T–S model for its weights h_i")
+        L = model.n_rules
+        if self.gains.shape != (L, m, n):
+            raise ShapeError(f"PDC gains have shape {self.gains.shape}; expected ({L}, {m}, {n})")
+        K = w.param("ctrl_K", self.gains)
+        w.comment("PDC controller")
+        w.line(f"{w.helper(pdc_into)}({h}, {K}, {xfb}, {u})")
 
 
 @dataclass(frozen=True)
@@ -67,6 +97,20 @@ class ExpressionController:
                     f"neither states nor time"
                 )
         _check_feedback(self.feedback)
+
+    def emit(self, w: CodeWriter, plant, model, xfb: str, h: str, u: str) -> None:
+        """Source of ``u = κ(x_fb, t)``, the expressions inlined over the plant's states."""
+        m = plant.n_inputs
+        if len(self.exprs) != m:
+            raise ShapeError(
+                f"controller has {len(self.exprs)} expression(s); the plant has {m} input(s)"
+            )
+        subs = dict(zip(self.states, plant.states, strict=True))
+        exprs = [e.subs(subs, simultaneous=True) for e in self.exprs]
+        tape = compile_tape(exprs, (*plant.states, self.time))
+        w.comment("controller u = kappa(x_fb, t)")
+        inputs = [f"{xfb}[{b}]" for b in range(plant.n_states)] + ["t"]
+        w.tape(tape, "c_", inputs, [f"{u}[{a}]" for a in range(m)])
 
 
 Controller = PDCController | ExpressionController | None

@@ -19,17 +19,35 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from tsfault.estimators.luenberger import PremiseSource, init_observer
+from tsfault.estimators.base import Dims, Estimator, Names
+from tsfault.estimators.derivative import FilterDerivative
+from tsfault.estimators.luenberger import PremiseSource, emit_ts_observer, init_observer
+from tsfault.estimators.reconstruction import NonlinearReconstruction, TSInverseReconstruction
 from tsfault.inverse.linear import TSInverse, ts_inverse
 from tsfault.inverse.nonlinear import NonlinearInverse, nonlinear_inverse
+from tsfault.model.codegen import CodeWriter
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.ts_model import TSModel
 
 
+@numba.njit(cache=True, error_model="numpy")
+def gain_injection(h, K, innov, fx, dxs):  # pragma: no cover - compiled
+    """``dxs = fx − Σ_i h_i K_i innov`` (Remark 4); rules with ``h_i = 0`` skipped."""
+    L, n, p = K.shape
+    for r in range(n):
+        acc = fx[r]
+        for i in range(L):
+            if h[i] > 0.0:
+                for jj in range(p):
+                    acc -= h[i] * K[i, r, jj] * innov[jj]
+        dxs[r] = acc
+
+
 @dataclass(frozen=True)
-class TSInverseObserver:
+class TSInverseObserver(Estimator):
     """Strategy 2 in the T–S form (52)–(53); gains (L, n, p)."""
 
     model: TSModel
@@ -37,7 +55,8 @@ class TSInverseObserver:
     tau: float = 0.005
     inverse: TSInverse | None = None
     premise_source: PremiseSource = "state"
-    name: str = "s2"
+    name: str = "s2-ts"
+    tunables = ("gains", "tau")
 
     def __post_init__(self) -> None:
         init_observer(self, with_tau=True)
@@ -48,9 +67,20 @@ class TSInverseObserver:
     def order(self) -> int:
         return self.inverse.order
 
+    @property
+    def derivative(self) -> FilterDerivative:
+        return FilterDerivative(self.tau, self.order)
+
+    @property
+    def reconstruction(self) -> TSInverseReconstruction:
+        return TSInverseReconstruction(self.inverse)
+
+    def emit_dynamics(self, w: CodeWriter, dims: Dims) -> None:
+        emit_ts_observer(w, dims, self.model, self.gains, with_fault=True)
+
 
 @dataclass(frozen=True)
-class NonlinearInverseObserver:
+class NonlinearInverseObserver(Estimator):
     """Strategy 2 in the nonlinear form of Remark 4.
 
     ``model`` supplies the weights ``h_i`` that blend the gains (L, n, p); ``plant`` supplies
@@ -63,7 +93,8 @@ class NonlinearInverseObserver:
     tau: float = 0.005
     inverse: NonlinearInverse | None = None
     premise_source: PremiseSource = "state"
-    name: str = "s2-nonlinear"
+    name: str = "s2"
+    tunables = ("gains", "tau")
 
     def __post_init__(self) -> None:
         init_observer(self, with_tau=True)
@@ -73,3 +104,43 @@ class NonlinearInverseObserver:
     @property
     def order(self) -> int:
         return self.inverse.order
+
+    @property
+    def derivative(self) -> FilterDerivative:
+        return FilterDerivative(self.tau, self.order)
+
+    @property
+    def reconstruction(self) -> NonlinearReconstruction:
+        return NonlinearReconstruction(self.inverse)
+
+    def applicability(self, plant) -> str | None:
+        own = self.plant
+        if (own.state_names, own.input_names, own.n_outputs) != (
+            plant.state_names,
+            plant.input_names,
+            plant.n_outputs,
+        ):
+            return (
+                f"the nonlinear observer's model {own.name!r} has states {own.state_names}, "
+                f"inputs {own.input_names} and {own.n_outputs} output(s); the plant "
+                f"{plant.name!r} has {plant.state_names}, {plant.input_names} and "
+                f"{plant.n_outputs}"
+            )
+        return None
+
+    def emit_dynamics(self, w: CodeWriter, dims: Dims) -> None:
+        """Remark 4: ``x̂' = f(x̂, u + μ̂) − Σ h_i K_i (h(x̂) − y)`` on the estimator's own model."""
+        n, m, p = dims.n, dims.m, dims.p
+        xs, y, u, mh = Names.xs, Names.y, Names.u, Names.muhat
+        K = w.param("obs_K", self.gains)
+        innov = w.work("obs_innov", p)
+        fx = w.work("obs_fx", n)
+        fn = w.helper(gain_injection)
+        xin = [f"{xs}[{b}]" for b in range(n)]
+        w.comment("observer of Remark 4 on its own model of f and h")
+        w.tape(self.plant.h_tape(), "eh_", xin, [f"{innov}[{j}]" for j in range(p)])
+        w.line(f"for j in range({p}):")
+        w.line(f"    {innov}[j] -= {y}[j]")
+        vin = [f"{u}[{a}] + {mh}[{a}]" for a in range(m)]
+        w.tape(self.plant.f_tape(), "ef_", xin + vin, [f"{fx}[{r}]" for r in range(n)])
+        w.line(f"{fn}({Names.h}, {K}, {innov}, {fx}, {Names.dxs})")

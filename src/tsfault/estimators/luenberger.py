@@ -10,9 +10,12 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+import numba
 import numpy as np
 
 from tsfault.errors import InvalidValueError, ShapeError
+from tsfault.estimators.base import Dims, Estimator, Names
+from tsfault.model.codegen import CodeWriter
 from tsfault.model.ts_model import TSModel
 
 PremiseSource = Literal["state", "estimate"]
@@ -55,8 +58,55 @@ def init_observer(obs, *, with_tau: bool = False) -> None:
         object.__setattr__(obs, "tau", positive("filter time constant tau", obs.tau))
 
 
+@numba.njit(cache=True, error_model="numpy")
+def ts_observer_rhs(h, A, B, C, K, xs, v, y, innov, dxs):  # pragma: no cover - compiled
+    """``dxs = Σ_i h_i [A_i xs + B_i v − K_i (ŷ − y)]``, ``ŷ = Σ_i h_i C_i xs`` (52).
+
+    Rules with ``h_i = 0`` are skipped; ``innov`` (p,) receives ``ŷ − y``.
+    """
+    L, n, m = B.shape
+    p = C.shape[1]
+    for jj in range(p):
+        acc = 0.0
+        for i in range(L):
+            if h[i] > 0.0:
+                for b in range(n):
+                    acc += h[i] * C[i, jj, b] * xs[b]
+        innov[jj] = acc - y[jj]
+    for r in range(n):
+        acc = 0.0
+        for i in range(L):
+            if h[i] > 0.0:
+                ai = 0.0
+                for b in range(n):
+                    ai += A[i, r, b] * xs[b]
+                for a in range(m):
+                    ai += B[i, r, a] * v[a]
+                for jj in range(p):
+                    ai -= K[i, r, jj] * innov[jj]
+                acc += h[i] * ai
+        dxs[r] = acc
+
+
+def emit_ts_observer(w: CodeWriter, dims: Dims, model: TSModel, gains, *, with_fault: bool):
+    """Source of the T–S observer (52) (``with_fault``: the input is ``u + μ̂``)."""
+    A = w.param("obs_A", model.A)
+    B = w.param("obs_B", model.B)
+    C = w.param("obs_C", model.C)
+    K = w.param("obs_K", gains)
+    v = w.work("obs_v", dims.m)
+    innov = w.work("obs_innov", dims.p)
+    fn = w.helper(ts_observer_rhs)
+    u, mh = Names.u, Names.muhat
+    w.comment("T–S observer (52)" + (" with the fault estimate" if with_fault else ""))
+    w.line(f"for a in range({dims.m}):")
+    w.line(f"    {v}[a] = {u}[a] + {mh}[a]" if with_fault else f"    {v}[a] = {u}[a] + 0.0")
+    w.line(f"{fn}({Names.h}, {A}, {B}, {C}, {K}, {Names.xs}, {v}, {Names.y}, {innov}, "
+           f"{Names.dxs})")  # fmt: skip
+
+
 @dataclass(frozen=True)
-class TSLuenbergerObserver:
+class TSLuenbergerObserver(Estimator):
     """T–S observer with gains ``K_i`` of shape (L, n, p).
 
     ``premise_source``: ``"state"`` evaluates ``h_i(z)`` on the measured premise variables (the
@@ -67,9 +117,13 @@ class TSLuenbergerObserver:
     gains: np.ndarray
     premise_source: PremiseSource = "state"
     name: str = "luenberger"
+    tunables = ("gains",)
 
     def __post_init__(self) -> None:
         init_observer(self)
+
+    def emit_dynamics(self, w: CodeWriter, dims: Dims) -> None:
+        emit_ts_observer(w, dims, self.model, self.gains, with_fault=False)
 
     def rhs(self, xhat, u, y, h) -> np.ndarray:
         """Reference (numpy) evaluation of ``x̂'`` for one set of weights ``h`` (L,)."""

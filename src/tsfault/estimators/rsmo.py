@@ -25,17 +25,107 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+import numba
 import numpy as np
 
 from tsfault.errors import InvalidValueError, ShapeError
+from tsfault.estimators.base import Dims, Estimator, Names
+from tsfault.estimators.derivative import FilterDerivative
 from tsfault.estimators.luenberger import PremiseSource, init_observer, positive
+from tsfault.estimators.reconstruction import NonlinearReconstruction
 from tsfault.inverse.nonlinear import NonlinearInverse, nonlinear_inverse, rank_CB
+from tsfault.model.codegen import CodeWriter
 from tsfault.model.plant import NonlinearPlant
+from tsfault.model.premise_code import premise_tape
 from tsfault.model.ts_model import TSModel
 
 
+@numba.njit(cache=True, error_model="numpy")
+def rsmo_rhs(
+    h, y, u, xh, dxh, A, B, C, K, F, rho, eta, beta, layer, blended, ey, sv, gv, nuv
+):  # pragma: no cover
+    """Sliding-mode observers (20)-(24) with the switching law (24) (compiled helper).
+
+    Local form (``blended = False``, the paper's (20)–(24)), on ``xh = [x̂_1 | … | x̂_L]``:
+    ``x̂_i' = A_i x̂_i + h_i B_i u − K_i (C_i x̂_i − h_i y) + h_i B_i ν_i`` with
+    ``s_i = F_i (C_i x̂_i − h_i y)``, ``M_i h_i B_i = F_i C_i h_i B_i``.
+    Blended form (``blended = True``, one estimate ``x̂``):
+    ``x̂' = Σ h_i [A_i x̂ + B_i u − K_i (C_i x̂ − y) + B_i ν_i]`` with ``s_i = F_i (C_i x̂ − y)``
+    and ``M_i B_i`` in (24). ``‖·‖`` of a matrix is the Frobenius norm (the spectral norm for the
+    paper's vector case); ``layer > 0`` replaces ``g/‖g‖`` by ``g/max(‖g‖, layer)``.
+    """
+    L = A.shape[0]
+    n = A.shape[1]
+    m = B.shape[2]
+    p = C.shape[1]
+    q = F.shape[1]
+    if blended:
+        for r in range(n):
+            dxh[r] = 0.0
+    for i in range(L):
+        hi = h[i]
+        if blended and hi == 0.0:
+            continue
+        o = 0 if blended else i * n
+        w = 1.0 if blended else hi
+        for jj in range(p):
+            acc = 0.0
+            for b in range(n):
+                acc += C[i, jj, b] * xh[o + b]
+            ey[jj] = acc - w * y[jj]
+        s_norm2 = 0.0
+        for k in range(q):
+            acc = 0.0
+            for jj in range(p):
+                acc += F[i, k, jj] * ey[jj]
+            sv[k] = acc
+            s_norm2 += acc * acc
+        s_norm = math.sqrt(s_norm2)
+        # g = s^T M_i (h_i) B_i (m,), with M_i (h_i) B_i = F_i C_i (h_i) B_i (q, m)
+        mhb_norm2 = 0.0
+        for a in range(m):
+            gv[a] = 0.0
+        for k in range(q):
+            for a in range(m):
+                mhb = 0.0
+                for jj in range(p):
+                    cb = 0.0
+                    for b in range(n):
+                        cb += C[i, jj, b] * B[i, b, a]
+                    mhb += F[i, k, jj] * cb
+                mhb *= w
+                mhb_norm2 += mhb * mhb
+                gv[a] += sv[k] * mhb
+        g_norm2 = 0.0
+        for a in range(m):
+            g_norm2 += gv[a] * gv[a]
+        g_norm = math.sqrt(g_norm2)
+        den = g_norm if g_norm > layer else layer
+        if g_norm == 0.0 or den == 0.0:
+            for a in range(m):
+                nuv[a] = 0.0
+        else:
+            gain = rho[i] * s_norm * math.sqrt(mhb_norm2)
+            if eta > 0.0:
+                gain += eta * 0.5**beta * s_norm ** (2.0 * beta)
+            for a in range(m):
+                nuv[a] = -gv[a] / den * gain
+        for r in range(n):
+            acc = 0.0
+            for b in range(n):
+                acc += A[i, r, b] * xh[o + b]
+            for a in range(m):
+                acc += w * B[i, r, a] * (u[a] + nuv[a])
+            for jj in range(p):
+                acc -= K[i, r, jj] * ey[jj]
+            if blended:
+                dxh[r] += hi * acc
+            else:
+                dxh[o + r] = acc
+
+
 @dataclass(frozen=True)
-class SlidingModeObserver:
+class SlidingModeObserver(Estimator):
     """Strategy 1: RSMO (20)–(24), (34) with the nonlinear inverse (46).
 
     ``gains`` K_i (L, n, p); ``sliding`` F_i (L, q, p) (a scalar or a (L,) vector is taken as
@@ -56,6 +146,7 @@ class SlidingModeObserver:
     inverse: NonlinearInverse | None = None
     premise_source: PremiseSource = "state"
     name: str = "s1"
+    tunables = ("gains", "sliding", "rho", "eta", "beta", "tau", "boundary_layer")
 
     def __post_init__(self) -> None:
         m = self.model
@@ -104,3 +195,72 @@ class SlidingModeObserver:
         """Estimator states: one local copy of the state per rule (local form), else n."""
         n = self.model.n_states
         return self.model.n_rules * n if self.local else n
+
+    @property
+    def derivative(self) -> FilterDerivative:
+        return FilterDerivative(self.tau, self.order)
+
+    @property
+    def reconstruction(self) -> NonlinearReconstruction:
+        return NonlinearReconstruction(self.inverse)
+
+    def state_names(self, plant) -> tuple[str, ...]:
+        if not self.local:
+            return super().state_names(plant)
+        names = plant.state_names
+        return tuple(
+            f"local estimate x̂_{i + 1} of {s}" for i in range(self.model.n_rules) for s in names
+        )
+
+    def initial_state(self, plant, x0, xhat0) -> np.ndarray:
+        """``x̂(0)``, or for the local observers ``x̂_i(0) = h_i(z(0)) x̂(0)`` (12), the weights
+        from the premise source."""
+        xhat0 = super().initial_state(plant, x0, xhat0)
+        if not self.local:
+            return xhat0
+        src = np.asarray(x0, float) if self.premise_source == "state" else xhat0
+        z = premise_tape(self.model.premise, plant)(src)
+        h = self.model.premise.weights(z)
+        return (h[:, None] * xhat0[None, :]).reshape(-1)
+
+    def estimate(self, states: np.ndarray) -> np.ndarray:
+        """``x̂ = Σ_i x̂_i`` (34) for the local observers."""
+        if not self.local:
+            return states
+        return states.reshape(states.shape[0], self.model.n_rules, -1).sum(axis=1)
+
+    def emit_estimate(self, w: CodeWriter, dims: Dims) -> None:
+        if not self.local:
+            super().emit_estimate(w, dims)
+            return
+        xe, xs, n = Names.xe, Names.xs, dims.n
+        w.comment("x̂ = Σ_i x̂_i (34)")
+        w.line(f"for b in range({n}):")
+        w.line(f"    {xe}[b] = 0.0")
+        w.line(f"for i in range({dims.L}):")
+        w.line(f"    for b in range({n}):")
+        w.line(f"        {xe}[b] += {xs}[i * {n} + b]")
+
+    def emit_dynamics(self, w: CodeWriter, dims: Dims) -> None:
+        m = self.model
+        args = [
+            w.param("obs_A", m.A),
+            w.param("obs_B", m.B),
+            w.param("obs_C", m.C),
+            w.param("obs_K", self.gains),
+            w.param("smo_F", self.sliding),
+            w.param("smo_rho", self.rho),
+        ]
+        scal = w.param("smo_scalars", [self.eta, self.beta, self.boundary_layer])
+        work = [
+            w.work("smo_ey", dims.p),
+            w.work("smo_s", self.sliding.shape[1]),
+            w.work("smo_g", dims.m),
+            w.work("smo_nu", dims.m),
+        ]
+        fn = w.helper(rsmo_rhs)
+        w.comment("sliding-mode observer (20)-(24)" + ("" if self.local else ", blended"))
+        w.line(
+            f"{fn}({Names.h}, {Names.y}, {Names.u}, {Names.xs}, {Names.dxs}, {', '.join(args)}, "
+            f"{scal}[0], {scal}[1], {scal}[2], {not self.local}, {', '.join(work)})"
+        )

@@ -18,9 +18,15 @@ import numpy as np
 
 from tsfault.errors import InvalidValueError, ShapeError
 from tsfault.model.plant import NonlinearPlant
-from tsfault.sim import kernel
 from tsfault.sim.result import SimulationResult
-from tsfault.sim.simulate import METHODS, Scenario, failure_message, package, prepare
+from tsfault.sim.runtime import STATUS_OK
+from tsfault.sim.simulate import (
+    METHODS,
+    Scenario,
+    failure_message,
+    package,
+    prepare,
+)
 
 
 def _table(name: str, values, n_t: int, width: int) -> np.ndarray:
@@ -90,22 +96,20 @@ def estimate_from_data(
         bound=bound,
         name="recorded data",
     )
-    prep = prepare(plant, scenario, estimator=estimator, xhat0=xhat0)
-    order = prep.order
+    mode = "data-x" if X is not None else "data"
+    prep = prepare(plant, scenario, estimator=estimator, xhat0=xhat0, mode=mode)
     s0 = prep.s0.copy()
-    if order:  # the filter starts at rest on the first recorded output
-        s0[n + prep.n_e :: order] = Y[0]
-    data = (1, float(tt[0]), dt, U, Y, X if X is not None else np.zeros((1, n)), int(X is not None))
-    parts = (*prep.parts[:-1], data)
-    prep = replace(prep, s0=s0, parts=parts)
+    deriv = estimator.derivative
+    if deriv is not None:  # at rest on the first recorded output
+        s0[prep.kernel.states["xd"].offset :] = deriv.initial_state(Y[0])
+    data = (float(tt[0]), dt, U, Y, X if X is not None else np.zeros((1, n)))
+    prep = replace(prep, s0=s0, signals=prep.signals.with_data(*data))
     t0 = time.perf_counter()
-    S, R, status, k_fail, i_fail, s_last = kernel.run(
-        prep.s0, dt, n_t - 1, METHODS[method], 1, prep.bound, *parts
-    )
+    S, R, status, k_fail, i_fail, s_last = prep.run(n_steps=n_t - 1, stride=1)
     wall = time.perf_counter() - t0
     keep = S.shape[0]
     message, t_fail = "", None
-    if status != kernel.STATUS_OK:
+    if status != STATUS_OK:
         keep = k_fail
         t_fail = float(tt[0] + k_fail * dt)
         message = failure_message(prep, status, i_fail, s_last, t_fail)

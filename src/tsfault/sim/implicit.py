@@ -4,7 +4,7 @@ Why: with β = 10 the switching law (24) contains ``Δ_i = η (1/2)^β ‖s_i‖
 time scale is nanoseconds when ``‖s_i‖`` is a few units. A fixed-step explicit method diverges
 there whatever the step; an implicit, adaptive method follows the continuous-time dynamics.
 This module integrates exactly the equations of the compiled loop (it calls the kernel's own
-right-hand side, :func:`tsfault.sim.kernel.evaluate`), so the two can be compared.
+right-hand side, :meth:`tsfault.sim.simulate.Prepared.evaluate`), so the two can be compared.
 
 Limits: noise-free scenarios only (held noise samples would force a restart every sample
 time); the integration restarts at every fault switch time, where the right-hand side jumps.
@@ -21,8 +21,8 @@ from scipy.integrate import solve_ivp
 
 from tsfault.errors import InvalidValueError
 from tsfault.model.plant import NonlinearPlant
-from tsfault.sim import kernel
 from tsfault.sim.result import SimulationResult
+from tsfault.sim.runtime import STATUS_NONFINITE, STATUS_OK
 from tsfault.sim.simulate import Scenario, package, prepare
 
 STIFF_METHODS = ("Radau", "BDF", "LSODA")
@@ -53,19 +53,18 @@ def simulate_stiff(
             "remove process_noise and measurement_noise"
         )
     prep = prepare(plant, scenario, estimator=estimator, controller=controller, xhat0=xhat0)
-    parts = prep.parts
     dt_rec = scenario.dt * scenario.record_stride
     t_grid = np.arange(scenario.n_steps // scenario.record_stride + 1) * dt_rec
     edges = [0.0, *prep.switch_times, scenario.t_final]
 
     def rhs(t, s):
-        ds, _rec = kernel.evaluate(t, t, s, *parts)
+        ds, _rec = prep.evaluate(t, t, s)
         return ds
 
     t0 = time.perf_counter()
     s = prep.s0.copy()
     rows_t, rows_s = [], []
-    status, message, t_fail, offending = kernel.STATUS_OK, "", None, None
+    status, message, t_fail, offending = STATUS_OK, "", None, None
     for a, b in itertools.pairwise(edges):
         # samples on [a, b) (the last segment includes t_final); the right-hand side jumps at b
         last = b >= scenario.t_final
@@ -91,7 +90,7 @@ def simulate_stiff(
             rows_t.append(sel[:k])
             rows_s.append(ys[:k])
             t_fail = float(sel[k]) if bad.any() else reached
-            status = kernel.STATUS_NONFINITE
+            status = STATUS_NONFINITE
             why = sol.message if sol.status != 0 else "a state became non-finite or left the bound"
             message = f"diverged at t = {t_fail:.6g} s: {method}: {why}"
             break
@@ -100,8 +99,8 @@ def simulate_stiff(
         s = sol.y[:, -1]
     T = np.concatenate(rows_t) if rows_t else np.zeros(0)
     S = np.vstack(rows_s) if rows_s else np.zeros((0, prep.s0.shape[0]))
-    R = np.array([kernel.evaluate(t, t, row, *parts)[1] for t, row in zip(T, S, strict=True)])
-    R = R.reshape(T.shape[0], -1) if T.size else np.zeros((0, 3 * plant.n_inputs + plant.n_outputs))
+    R = np.array([prep.evaluate(t, t, row)[1] for t, row in zip(T, S, strict=True)])
+    R = R.reshape(T.shape[0], -1) if T.size else np.zeros((0, prep.kernel.record.size))
     wall = time.perf_counter() - t0
     return package(
         prep,

@@ -14,8 +14,8 @@ import numpy as np
 
 from tsfault.errors import InvalidValueError, ShapeError
 from tsfault.model.plant import NonlinearPlant
-from tsfault.sim import kernel
-from tsfault.sim.simulate import METHODS, Scenario, combined_estimate, prepare
+from tsfault.sim.runtime import STATUS_OK
+from tsfault.sim.simulate import METHODS, Scenario, prepare
 
 
 class OnlineEstimator:
@@ -36,22 +36,24 @@ class OnlineEstimator:
         if method not in METHODS:
             raise InvalidValueError(f"method = {method!r}; expected one of {sorted(METHODS)}")
         n = plant.n_states
-        self._prep = prepare(
-            plant, Scenario(x0=(0.0,) * n, t_final=dt, dt=dt), estimator=estimator, xhat0=xhat0
-        )
-        self._plant, self._estimator, self._method = plant, estimator, method
         model = getattr(estimator, "model", None)
         self._needs_x = (
             getattr(estimator, "premise_source", "estimate") == "state"
             and model is not None
             and model.n_rules > 1
         )
+        scenario = Scenario(x0=(0.0,) * n, t_final=dt, dt=dt, method=method)
+        self._prep = {
+            mode: prepare(plant, scenario, estimator=estimator, xhat0=xhat0, mode=mode)
+            for mode in (("data-x",) if self._needs_x else ("data", "data-x"))
+        }
+        self._plant, self._estimator, self._method = plant, estimator, method
         self.dt = float(dt)
         self.reset()
 
     def reset(self) -> None:
         """Back to the initial estimate; the next :meth:`step` is sample 0."""
-        self._s = self._prep.s0.copy()
+        self._s = self._prep["data-x"].s0.copy()
         self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._broken = False
         self.k = -1
@@ -77,28 +79,24 @@ class OnlineEstimator:
                 "the estimator takes its premise variables from the measured state; pass x= "
                 "(the measured states) or build it with premise_source='estimate'"
             )
-        has_x = int(x is not None)
+        prep = self._prep["data" if x is None else "data-x"]
         x = np.zeros(n) if x is None else self._vector("x", x, n)
-        prep = self._prep
-        if self._last is None:  # sample 0: start the filter at rest on y_0, no integration
-            order = prep.order
-            if order:
-                self._s[n + prep.n_e :: order] = y
+        if self._last is None:  # sample 0: start the derivative estimator at rest on y_0
+            deriv = self._estimator.derivative
+            if deriv is not None:
+                self._s[prep.kernel.states["xd"].offset :] = deriv.initial_state(y)
             U, Y, X, steps = u[None], y[None], x[None], 0
         else:
             lu, ly, lx = self._last
             U, Y, X, steps = np.vstack([lu, u]), np.vstack([ly, y]), np.vstack([lx, x]), 1
-        data = (1, 0.0, self.dt, U, Y, X, has_x)
-        S, R, status, _k, _i, s_last = kernel.run(
-            self._s, self.dt, steps, METHODS[self._method], 1, prep.bound,
-            *prep.parts[:-1], data,
-        )  # fmt: skip
-        if status != kernel.STATUS_OK:
+        sig = prep.signals.with_data(0.0, self.dt, U, Y, X)
+        S, R, status, _k, _i, s_last = prep.run(self._s, steps, signals=sig, stride=1)
+        if status != STATUS_OK:
             self._broken = True
             raise InvalidValueError(f"the estimator diverged at sample {self.k + 1}")
         self._s = s_last.copy()
         self._last = (u, y, x)
         self.k += 1
-        n_e = prep.n_e
-        xhat = combined_estimate(self._estimator, S[-1:, n : n + n_e], n)[0]
-        return xhat, R[-1, 2 * m + p : 3 * m + p].copy()
+        k = prep.kernel
+        xhat = self._estimator.estimate(k.block(S[-1:], "xs"))[0]
+        return xhat, k.signal(R[-1:], "muhat")[0].copy()

@@ -1,29 +1,23 @@
-"""Run one closed-loop scenario through the compiled kernel."""
+"""Run one closed-loop scenario through the kernel specialised to its setup."""
 
 from __future__ import annotations
 
 import math
 import time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from tsfault.errors import InvalidValueError, ShapeError
+from tsfault.estimators.base import Estimator
 from tsfault.model.plant import NonlinearPlant
-from tsfault.sim import kernel
-from tsfault.sim.assemble import (
-    combined_estimate,
-    controller_tuple,
-    estimator_tuples,
-    initial_estimate,
-    plant_tuple,
-    premise_tuple,
-    ts_tuple,
-)
 from tsfault.sim.result import SimulationResult
+from tsfault.sim.runtime import EULER, RK4, STATUS_NONFINITE, STATUS_OK
 from tsfault.sim.signals import FaultProfile, NoiseSpec, as_profile, noise_table
+from tsfault.sim.specialise import Kernel, specialise
 
-METHODS = {"euler": kernel.EULER, "rk4": kernel.RK4}
+METHODS = {"euler": EULER, "rk4": RK4}
 #: ``"radau"``: the stiff reference integrator of :mod:`tsfault.sim.implicit` (noise-free only).
 ALL_METHODS = (*METHODS, "radau")
 
@@ -74,74 +68,136 @@ class Scenario:
 
 @dataclass(frozen=True)
 class Prepared:
-    """A scenario compiled for the kernel: initial augmented state and the component tuples."""
+    """A scenario compiled for its kernel: initial augmented state, parameters and signals.
+
+    ``signals``: what the scenario feeds the kernel (:class:`Signals`).
+    """
 
     plant: NonlinearPlant
     scenario: Scenario
     estimator: object
     controller: object
+    kernel: Kernel
     s0: np.ndarray
     bound: np.ndarray
-    parts: tuple  # (plant, prem, ts, ctrl, fault, noise, est, filt, recon, data) kernel tuples
-    n_e: int
-    order: int
+    signals: Signals
     switch_times: tuple[float, ...]
 
+    def run(self, s0=None, n_steps=None, *, signals=None, dt=None, method=None, stride=None):
+        """Run the compiled loop: ``(S, R, status, k_fail, i_fail, s_last)``."""
+        sc = self.scenario
+        return self.kernel.module.run(
+            self.s0 if s0 is None else s0,
+            float(sc.dt if dt is None else dt),
+            int(sc.n_steps if n_steps is None else n_steps),
+            METHODS[sc.method if method is None else method],
+            int(sc.record_stride if stride is None else stride),
+            self.bound,
+            self.kernel.pf,
+            self.kernel.pi,
+            self.signals if signals is None else signals,
+        )
 
-def closed_loop_data(n: int, m: int, p: int) -> tuple:
-    """The kernel's ``data`` tuple for a closed-loop simulation (mode 0, no recorded data)."""
-    return (0, 0.0, 1.0, np.zeros((1, m)), np.zeros((1, p)), np.zeros((1, n)), 0)
+    def evaluate(self, t: float, t_step: float, s) -> tuple[np.ndarray, np.ndarray]:
+        """One right-hand-side evaluation ``(ds, rec)`` (for outside integrators)."""
+        return self.kernel.module.evaluate(
+            float(t), float(t_step), np.ascontiguousarray(s, dtype=float), self.kernel.pf,
+            self.kernel.pi, self.signals,
+        )  # fmt: skip
+
+    def state_name(self, i: int) -> str:
+        """Name of component ``i`` of the augmented state."""
+        blocks = self.kernel.states
+        if i < blocks["xs"].offset:
+            return f"state {self.plant.state_names[i]}"
+        if i < blocks["xd"].offset:
+            return self.estimator.state_names(self.plant)[i - blocks["xs"].offset]
+        k = i - blocks["xd"].offset
+        return self.estimator.derivative.state_name(k, self.plant.n_outputs)
 
 
-def prepare(
-    plant: NonlinearPlant, scenario: Scenario, *, estimator=None, controller=None, xhat0=None
-) -> Prepared:
-    """Validate and compile everything one run needs (see :func:`simulate`)."""
-    n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
-    if len(scenario.x0) != n:
-        raise ShapeError(f"x0 has shape ({len(scenario.x0)},); expected ({n},)")
+class Signals(NamedTuple):
+    """The kernel's signals: fault terms (kinds, channels, parameters, see
+    :meth:`FaultProfile.arrays`), held process and measurement noise with their sample times,
+    and recorded data (start time, spacing, ``u`` (n_d, m), ``y`` (n_d, p), ``x`` (n_d, n))."""
+
+    FK: np.ndarray
+    FC: np.ndarray
+    FP: np.ndarray
+    W: np.ndarray
+    V: np.ndarray
+    dt_w: float
+    dt_v: float
+    d_t0: float = 0.0
+    d_dt: float = 1.0
+    DU: np.ndarray = np.zeros((1, 1))
+    DY: np.ndarray = np.zeros((1, 1))
+    DX: np.ndarray = np.zeros((1, 1))
+
+    @classmethod
+    def make(cls, fault: FaultProfile, W, V, dt_w: float, dt_v: float) -> Signals:
+        kinds, chans, par = fault.arrays()
+        c = np.ascontiguousarray
+        return cls(
+            c(kinds, dtype=np.int64), c(chans, dtype=np.int64), c(par, dtype=float),
+            c(W, dtype=float), c(V, dtype=float), float(dt_w), float(dt_v),
+        )  # fmt: skip
+
+    def with_data(self, t0: float, dt: float, U, Y, X) -> Signals:
+        c = np.ascontiguousarray
+        return self._replace(
+            d_t0=float(t0), d_dt=float(dt), DU=c(U, dtype=float), DY=c(Y, dtype=float),
+            DX=c(X, dtype=float),
+        )  # fmt: skip
+
+
+def model_of(estimator, controller):
+    """The T–S model whose premises give the weights: the estimator's, else the controller's."""
     model = getattr(estimator, "model", None)
     if model is None and controller is not None:
         model = getattr(controller, "model", None)
+    return model
+
+
+def prepare(
+    plant: NonlinearPlant,
+    scenario: Scenario,
+    *,
+    estimator=None,
+    controller=None,
+    xhat0=None,
+    mode: str = "closed-loop",
+) -> Prepared:
+    """Validate, specialise and compile everything one run needs (see :func:`simulate`)."""
+    n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
+    if len(scenario.x0) != n:
+        raise ShapeError(f"x0 has shape ({len(scenario.x0)},); expected ({n},)")
+    if estimator is not None and not isinstance(estimator, Estimator):
+        raise TypeError(f"unsupported estimator {type(estimator).__name__}")
+    if controller is not None and not hasattr(controller, "emit"):
+        raise TypeError(f"unsupported controller {type(controller).__name__}")
+    if estimator is not None:
+        estimator.check_applies(plant)
+    model = model_of(estimator, controller)
     fault = as_profile(scenario.fault, m)
     rng = np.random.default_rng(scenario.seed)
     W, dt_w = noise_table(scenario.process_noise, scenario.t_final, n, rng)
     V, dt_v = noise_table(scenario.measurement_noise, scenario.t_final, p, rng)
-
-    est, filt, recon, n_e = estimator_tuples(estimator, plant)
-    premise_source = getattr(estimator, "premise_source", "state")
-    if model is not None:
-        prem = premise_tuple(model.premise, plant, premise_source)
-        ts = ts_tuple(model)
-    else:
-        prem, ts = _trivial_premise(plant)
-    ctrl = controller_tuple(controller, plant, model)
-
-    xhat0 = initial_estimate(estimator, plant, scenario.x0, xhat0, n_e)
-    order = filt[1]
-    s0 = np.concatenate([np.asarray(scenario.x0), xhat0, np.zeros(p * order)])
-    if order:  # start the filter at rest on the initial output: w_1 = y(0), higher stages 0
-        y0 = plant.output(scenario.x0)
-        s0[n + n_e :: order] = y0
+    kernel = specialise(plant, estimator=estimator, controller=controller, model=model, mode=mode)
+    parts = [np.asarray(scenario.x0)]
+    if estimator is not None:
+        parts.append(estimator.initial_state(plant, scenario.x0, xhat0))
+        if estimator.derivative is not None:  # at rest on the initial output
+            parts.append(estimator.derivative.initial_state(plant.output(scenario.x0)))
+    s0 = np.concatenate(parts)
+    if s0.shape[0] != kernel.states.size:
+        raise ShapeError(f"xhat0 gives {s0.shape[0]} states; expected {kernel.states.size}")
     bound = np.full(s0.shape[0], float(scenario.bound))
     switches = sorted(
         {t for term in fault.terms for t in (term.t_on, term.t_off) if 0 < t < scenario.t_final}
     )
-    parts = (
-        plant_tuple(plant),
-        prem,
-        ts,
-        ctrl,
-        fault.arrays(),
-        (W, V, dt_w, dt_v),
-        est,
-        filt,
-        recon,
-        closed_loop_data(n, m, p),
-    )
-    return Prepared(
-        plant, scenario, estimator, controller, s0, bound, parts, n_e, order, tuple(switches)
-    )
+    sig = Signals.make(fault, W, V, dt_w, dt_v)
+    return Prepared(plant, scenario, estimator, controller, kernel, s0, bound, sig, tuple(switches))
 
 
 def simulate(
@@ -162,23 +218,15 @@ def simulate(
         )
     prep = prepare(plant, scenario, estimator=estimator, controller=controller, xhat0=xhat0)
     t0 = time.perf_counter()
-    S, R, status, k_fail, i_fail, s_last = kernel.run(
-        prep.s0,
-        scenario.dt,
-        scenario.n_steps,
-        METHODS[scenario.method],
-        int(scenario.record_stride),
-        prep.bound,
-        *prep.parts,
-    )
+    S, R, status, k_fail, i_fail, s_last = prep.run()
     wall = time.perf_counter() - t0
     t = np.arange(S.shape[0]) * scenario.dt * scenario.record_stride
     keep = S.shape[0]
     message, diverged_at, offending = "", None, None
-    if status != kernel.STATUS_OK:
+    if status != STATUS_OK:
         keep = (k_fail - 1) // scenario.record_stride + 1  # rows recorded before the failure
         diverged_at = k_fail * scenario.dt
-        offending = _state_name(plant, prep.n_e, prep.order, i_fail)
+        offending = prep.state_name(i_fail)
         message = failure_message(prep, status, i_fail, s_last, diverged_at)
     return package(
         prep,
@@ -196,12 +244,12 @@ def simulate(
 
 def failure_message(prep: Prepared, status: int, i_fail: int, s_last, t_fail: float) -> str:
     """``diverged at t = …: …`` naming the offending components of the augmented state."""
-    if status == kernel.STATUS_NONFINITE:
+    if status == STATUS_NONFINITE:
         bad = np.flatnonzero(~np.isfinite(s_last))
-        names = [_state_name(prep.plant, prep.n_e, prep.order, int(i)) for i in bad[:6]]
+        names = [prep.state_name(int(i)) for i in bad[:6]]
         more = f" and {bad.size - 6} more" if bad.size > 6 else ""
         return f"diverged at t = {t_fail:.6g} s: non-finite values in {', '.join(names)}{more}"
-    name = _state_name(prep.plant, prep.n_e, prep.order, i_fail)
+    name = prep.state_name(i_fail)
     return f"diverged at t = {t_fail:.6g} s: {name} left the bound |.| <= {prep.bound[i_fail]:g}"
 
 
@@ -219,18 +267,17 @@ def package(
     method: str,
 ) -> SimulationResult:
     """Wrap recorded rows (augmented states ``S``, signals ``R``) as a SimulationResult."""
-    plant, scenario, estimator = prep.plant, prep.scenario, prep.estimator
-    n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
-    n_e = prep.n_e
+    plant, scenario, estimator, k = prep.plant, prep.scenario, prep.estimator, prep.kernel
+    xs = k.block(S, "xs")
     return SimulationResult(
         t=t,
-        x=S[:, :n],
-        xhat=combined_estimate(estimator, S[:, n : n + n_e], n),
-        u=R[:, :m],
-        y=R[:, m : m + p],
-        mu=R[:, m + p : 2 * m + p],
-        muhat=R[:, 2 * m + p : 3 * m + p],
-        status="ok" if status == kernel.STATUS_OK else "diverged",
+        x=k.block(S, "x"),
+        xhat=estimator.estimate(xs) if estimator is not None else xs,
+        u=k.signal(R, "u"),
+        y=k.signal(R, "y"),
+        mu=k.signal(R, "mu"),
+        muhat=k.signal(R, "muhat"),
+        status="ok" if status == STATUS_OK else "diverged",
         message=message,
         diverged_at=diverged_at,
         offending=offending,
@@ -238,7 +285,7 @@ def package(
         steps=scenario.n_steps,
         method=method,
         wall_time_s=wall,
-        extra_states=S[:, n + n_e :],
+        extra_states=k.block(S, "xd"),
         meta={
             "scenario": scenario.name,
             "estimator": getattr(estimator, "name", "none"),
@@ -246,28 +293,3 @@ def package(
             "region": plant.bounds,
         },
     )
-
-
-def _state_name(plant: NonlinearPlant, n_e: int, order: int, i: int) -> str:
-    n = plant.n_states
-    names = plant.state_names
-    if i < n:
-        return f"state {names[i]}"
-    if i < n + n_e:
-        j = i - n
-        if n_e == n:
-            return f"estimate of {names[j]}"
-        return f"local estimate x̂_{j // n + 1} of {names[j % n]}"
-    k = i - n - n_e
-    return f"derivative filter stage {k % order + 1} of output {k // order + 1}"
-
-
-def _trivial_premise(plant: NonlinearPlant):
-    """One rule with weight 1, for runs without a T–S model."""
-    from tsfault.model.membership import FuzzyPartition, MembershipFunction, Premise
-
-    one = MembershipFunction.trapezoid(-math.inf, -math.inf, math.inf, math.inf)
-    premise = Premise.grid(("0",), (FuzzyPartition("one", -1.0, 1.0, (one,)),))
-    n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
-    ts = (np.zeros((1, n, n)), np.zeros((1, n, m)), np.zeros((1, p, n)))
-    return premise_tuple(premise, plant, "state"), ts

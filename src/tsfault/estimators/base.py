@@ -1,0 +1,179 @@
+"""The estimator interface: what an estimator tells the simulator, and nothing else.
+
+An estimator is an immutable value (a frozen dataclass) that derives from :class:`Estimator`.
+The compiled time loop (:mod:`tsfault.sim.specialise`) knows no estimator by name: it asks each
+one for its states, its initial state, its run-time parameters and the source of its share of
+one right-hand-side evaluation, and composes them with the plant, premises, controller,
+derivative estimator and fault reconstruction.
+
+The contract
+------------
+``name``
+    The name that runs report (``metrics.json`` says it).
+``applicability(plant)``
+    ``None`` when the estimator applies to ``plant``; otherwise the reason, in words a TOML user
+    can act on. :meth:`check_applies` raises :class:`~tsfault.errors.NotApplicableError` with it.
+``certificate()``
+    A short text: the design's certificate re-checked in numpy (gains, Lyapunov matrix, the
+    eigenvalues the theory requires), for ``tsfault design``.
+``state_names(plant)``
+    One name per internal state (``x̂``, local copies …); their number is the state size.
+``initial_state(plant, x0, xhat0)``
+    The internal state at ``t = 0`` from the initial estimate ``x̂(0)``.
+``emit(w, dims)``
+    Source lines, written into the :class:`~tsfault.model.codegen.CodeWriter` ``w``: first
+    ``emit_estimate`` (``xe = x̂`` from the states), then, after the measurement, premises,
+    input, derivative estimate and fault reconstruction are known, ``emit_dynamics`` (the
+    derivative ``dxs`` of the states). The names the generated function provides are those of
+    :class:`Names`.
+``estimate(states)``
+    ``x̂`` (n_t, n) from recorded states (n_t, n_states).
+``derivative``, ``reconstruction``
+    The derivative estimator of the measured outputs (for example the filter (45)) and the
+    fault reconstruction (``μ̂`` from ``x̂`` and the derivatives), or ``None``.
+``tunables``
+    The fields a study may vary at run time (gains, τ, …): changing them with
+    :func:`dataclasses.replace` changes only run-time arrays, so the compiled loop is reused.
+
+Recipe for a new estimator: one module with a frozen dataclass deriving from
+:class:`Estimator` that implements ``state_names``, ``emit_estimate`` and ``emit_dynamics``
+(array work in public ``numba.njit`` helpers of the same module, imported by
+:meth:`CodeWriter.helper`), a test against an independent computation, and one line in
+:mod:`tsfault.estimators.registry`.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from tsfault.errors import NotApplicableError, ShapeError
+from tsfault.model.codegen import CodeWriter
+from tsfault.model.ts_model import TSModel
+
+
+@dataclass(frozen=True)
+class Dims:
+    """Sizes of a setup: states ``n``, inputs ``m``, outputs ``p``, rules ``L``."""
+
+    n: int
+    m: int
+    p: int
+    L: int
+
+
+class Names:
+    """Names that the generated right-hand side binds before the components' code.
+
+    ``t`` time; ``x`` (n,) the plant state (recorded in data mode); ``xs`` (n_e,) and ``dxs``
+    (n_e,) the estimator's states and their derivative; ``ds_states`` (n_d,) and ``dds`` the
+    derivative estimator's; ``xe`` (n,) the state estimate ``x̂``; ``y`` (p,) the measured output;
+    ``u`` (m,) the input; ``h`` (L,) the rule weights (7)-(8); ``d`` (a + 1, p) the output and its
+    estimated derivatives, ``d[k, j] = y_j^{(k)}``; ``muhat`` (m,) the fault estimate (NaN without
+    a reconstruction).
+    """
+
+    t = "t"
+    x = "x"
+    xs = "xs"
+    dxs = "dxs"
+    ds_states = "xd"
+    dds = "dxd"
+    xe = "xe"
+    y = "y"
+    u = "u"
+    h = "h"
+    d = "d"
+    muhat = "muhat"
+
+
+class Estimator(ABC):
+    """Base of every estimator (see the module docstring for the contract)."""
+
+    name: str
+    model: TSModel  # supplies the rule weights h_i (and, for T–S forms, A_i, B_i, C_i)
+    premise_source: str
+    tunables: tuple[str, ...] = ()
+
+    def applicability(self, plant) -> str | None:
+        """``None`` if the estimator applies to ``plant``, else the reason."""
+        return None
+
+    def check_applies(self, plant) -> None:
+        """ShapeError if the T–S model's sizes are not the plant's; NotApplicableError with
+        :meth:`applicability`'s reason."""
+        model = self.model
+        dims = (model.n_states, model.n_inputs, model.n_outputs)
+        want = (plant.n_states, plant.n_inputs, plant.n_outputs)
+        if dims != want:
+            raise ShapeError(
+                f"T–S model {model.name or ''} has (states, inputs, outputs) = {dims}; the "
+                f"plant {plant.name} has {want}"
+            )
+        reason = self.applicability(plant)
+        if reason is not None:
+            raise NotApplicableError(reason)
+
+    def certificate(self) -> str:
+        return f"{self.name}: no certificate"
+
+    def state_names(self, plant) -> tuple[str, ...]:
+        return tuple(f"estimate of {s}" for s in plant.state_names)
+
+    def initial_state(self, plant, x0, xhat0) -> np.ndarray:
+        n = plant.n_states
+        xhat0 = np.zeros(n) if xhat0 is None else np.asarray(xhat0, float).reshape(-1)
+        if xhat0.shape != (n,):
+            raise ShapeError(f"xhat0 has shape {xhat0.shape}; expected ({n},)")
+        return xhat0
+
+    def estimate(self, states: np.ndarray) -> np.ndarray:
+        return states
+
+    @property
+    def derivative(self) -> DerivativeEstimator | None:
+        return None
+
+    @property
+    def reconstruction(self) -> Reconstruction | None:
+        return None
+
+    def emit_estimate(self, w: CodeWriter, dims: Dims) -> None:
+        """Default: ``x̂`` is the state vector itself."""
+        w.line(f"for b in range({dims.n}):")
+        w.line(f"    {Names.xe}[b] = {Names.xs}[b]")
+
+    @abstractmethod
+    def emit_dynamics(self, w: CodeWriter, dims: Dims) -> None:
+        """Write ``dxs`` from ``xs``, ``xe``, ``y``, ``u``, ``h``, ``d``, ``muhat``."""
+
+
+class DerivativeEstimator(ABC):
+    """Estimates ``y, y', …, y^{(order)}`` of the measured outputs into ``d`` (order + 1, p)."""
+
+    order: int
+
+    @abstractmethod
+    def n_states(self, p: int) -> int:
+        """Number of internal states for ``p`` outputs."""
+
+    @abstractmethod
+    def state_name(self, k: int, p: int) -> str:
+        """Name of internal state ``k``."""
+
+    @abstractmethod
+    def initial_state(self, y0: np.ndarray) -> np.ndarray:
+        """Internal state at rest on the first output ``y0`` (p,)."""
+
+    @abstractmethod
+    def emit(self, w: CodeWriter, dims: Dims) -> None:
+        """Write ``d`` from ``y`` and ``xd``, and the derivative ``dxd``."""
+
+
+class Reconstruction(ABC):
+    """Writes ``muhat`` (m,) from ``xe``, ``d``, ``h`` and ``u``."""
+
+    @abstractmethod
+    def emit(self, w: CodeWriter, dims: Dims) -> None: ...

@@ -1,0 +1,272 @@
+"""Straight-line numba source from the parts of a setup.
+
+The simulator specialises its time loop to each setup: every component (plant, premises,
+controller, estimator, derivative estimator, fault reconstruction) writes the Python source of
+its share of one right-hand-side evaluation into a :class:`CodeWriter`. The writer keeps the
+three named layouts of the generated function in one place:
+
+* **run-time parameters** ``pf`` (float64) and ``pi`` (int64): every number a study may vary
+  (gains, τ, the constants of the plant's equations, membership breakpoints) is a named block
+  of these flat vectors, so a sweep or a Monte Carlo over them reuses the compiled code;
+* **work vectors** ``wk``: named scratch vectors (``y``, ``u``, ``h``, …) allocated once per run;
+* **imports**: the compiled helpers (public ``numba.njit`` functions of tsfault modules) that the
+  source calls.
+
+Expressions arrive as :class:`~tsfault.model.tape.Tape` (sympy → common-subexpression
+elimination → tape) and leave as one assignment per instruction, in the tape's order: the
+generated code performs exactly the tape's floating-point operations, so it gives the tape
+interpreter's numbers to the last bit. Nothing the user wrote is executed: the source is built
+from opcodes, register numbers and ``repr`` of floats only.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tsfault.model.tape import (
+    ABS,
+    ACOS,
+    ADD,
+    ASIN,
+    ATAN,
+    ATAN2,
+    COPY,
+    COS,
+    COSH,
+    DIV,
+    EXP,
+    HEAVISIDE,
+    IPOW,
+    LOG,
+    MAX,
+    MIN,
+    MUL,
+    NEG,
+    POW,
+    SIGN,
+    SIN,
+    SINH,
+    SQRT,
+    SUB,
+    TAN,
+    TANH,
+    Tape,
+)
+
+_ATOM = re.compile(r"[A-Za-z_][A-Za-z_0-9]*(\[[0-9, ]+\])?")
+_BIN = {MUL: "*", ADD: "+", SUB: "-", DIV: "/"}
+_CALL = {
+    SIN: "math.sin",
+    COS: "math.cos",
+    TAN: "math.tan",
+    EXP: "math.exp",
+    TANH: "math.tanh",
+    ATAN: "math.atan",
+    SINH: "math.sinh",
+    COSH: "math.cosh",
+    ABS: "abs",
+}
+# the tape interpreter's guarded forms, copied so both give the same numbers
+_GUARDED = {
+    LOG: "(math.log({a}) if {a} > 0.0 else (-math.inf if {a} == 0.0 else math.nan))",
+    SQRT: "(math.sqrt({a}) if {a} >= 0.0 else math.nan)",
+    SIGN: "(1.0 if {a} > 0.0 else (-1.0 if {a} < 0.0 else 0.0))",
+    HEAVISIDE: "(1.0 if {a} > 0.0 else (0.0 if {a} < 0.0 else 0.5))",
+    ASIN: "(math.asin({a}) if -1.0 <= {a} <= 1.0 else math.nan)",
+    ACOS: "(math.acos({a}) if -1.0 <= {a} <= 1.0 else math.nan)",
+    MIN: "({a} if {a} < {b} else {b})",
+    MAX: "({a} if {a} > {b} else {b})",
+    ATAN2: "math.atan2({a}, {b})",
+    POW: "{a} ** {b}",
+}
+
+
+@dataclass(frozen=True)
+class Block:
+    """A named block ``[offset, offset + size)`` of a flat vector, viewed with ``shape``."""
+
+    name: str
+    offset: int
+    shape: tuple[int, ...]
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape, dtype=np.int64))
+
+    @property
+    def stop(self) -> int:
+        return self.offset + self.size
+
+
+@dataclass
+class Layout:
+    """Named blocks of one flat vector, allocated in order (the only place offsets live)."""
+
+    vector: str
+    blocks: dict[str, Block] = field(default_factory=dict)
+    size: int = 0
+
+    def add(self, name: str, shape: tuple[int, ...] | int) -> Block:
+        if name in self.blocks:
+            raise ValueError(f"{self.vector} block {name!r} allocated twice")
+        shape = (shape,) if isinstance(shape, int) else tuple(int(s) for s in shape)
+        block = Block(name, self.size, shape)
+        self.blocks[name] = block
+        self.size = block.stop
+        return block
+
+    def __getitem__(self, name: str) -> Block:
+        return self.blocks[name]
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.blocks
+
+    def view(self, block: Block) -> str:
+        """Source of a view of ``block`` in this vector."""
+        flat = f"{self.vector}[{block.offset}:{block.stop}]"
+        if len(block.shape) == 1:
+            return flat
+        return f"{flat}.reshape({block.shape!r})"
+
+    def fill(self, values: dict[str, np.ndarray], dtype=float) -> np.ndarray:
+        """The flat vector with every block set from ``values`` (by name)."""
+        out = np.zeros(max(self.size, 1), dtype=dtype)
+        for name, block in self.blocks.items():
+            arr = np.asarray(values[name], dtype=dtype)
+            if arr.shape != block.shape:
+                raise ValueError(
+                    f"{self.vector} block {name!r} has shape {arr.shape}; expected {block.shape}"
+                )
+            out[block.offset : block.stop] = arr.reshape(-1)
+        return out
+
+
+class CodeWriter:
+    """Collects the source lines, parameter blocks, work vectors and imports of one function."""
+
+    def __init__(self) -> None:
+        self.pf = Layout("pf")
+        self.pi = Layout("pi")
+        self.wk = Layout("wk")
+        self.pf_values: dict[str, np.ndarray] = {}
+        self.pi_values: dict[str, np.ndarray] = {}
+        self.imports: dict[str, str] = {}  # local name -> "module:function"
+        self.views: list[str] = []  # view bindings at the top of the function
+        self.lines: list[str] = []
+        self._indent = 1
+
+    # -- layouts -------------------------------------------------------------------------------
+    def param(self, name: str, values, *, integer: bool = False) -> str:
+        """A run-time parameter block named ``name`` holding ``values``; returns its view name."""
+        arr = np.ascontiguousarray(values, dtype=np.int64 if integer else float)
+        if arr.ndim == 0:
+            arr = arr.reshape(1)
+        layout, store = (self.pi, self.pi_values) if integer else (self.pf, self.pf_values)
+        block = layout.add(name, arr.shape)
+        store[name] = arr
+        self.views.append(f"{name} = {layout.view(block)}")
+        return name
+
+    def work(self, name: str, shape: tuple[int, ...] | int) -> str:
+        """A scratch vector named ``name`` (contents undefined at entry); returns its name."""
+        block = self.wk.add(name, shape)
+        self.views.append(f"{name} = {self.wk.view(block)}")
+        return name
+
+    def helper(self, func) -> str:
+        """Import a public compiled helper into the generated module; returns its local name."""
+        module, qual = func.__module__, func.__name__
+        if qual.startswith("_"):
+            raise ValueError(f"helper {module}.{qual} is private; expose a public name")
+        local = qual
+        have = self.imports.get(local)
+        if have is not None and have != f"{module}:{qual}":
+            raise ValueError(f"two helpers named {local!r}: {have} and {module}:{qual}")
+        self.imports[local] = f"{module}:{qual}"
+        return local
+
+    # -- source --------------------------------------------------------------------------------
+    def line(self, text: str) -> None:
+        self.lines.append("    " * self._indent + text)
+
+    def comment(self, text: str) -> None:
+        self.line(f"# {text}")
+
+    def indent(self) -> _Indent:
+        return _Indent(self)
+
+    def tape(self, tape: Tape, prefix: str, inputs: list[str], outputs: list[str]) -> None:
+        """Inline ``tape`` with its input registers bound to ``inputs`` (source expressions) and
+        its outputs assigned to ``outputs`` (source l-values). The constants become the run-time
+        block ``{prefix}c``; temporaries are locals ``{prefix}{register}``."""
+        if len(inputs) != tape.n_in:
+            raise ValueError(f"tape {prefix!r} has {tape.n_in} inputs; got {len(inputs)}")
+        if len(outputs) != tape.n_out:
+            raise ValueError(f"tape {prefix!r} has {tape.n_out} outputs; got {len(outputs)}")
+        n_in, n_c = tape.n_in, tape.consts.shape[0]
+        consts = self.param(f"{prefix}c", tape.consts) if n_c else ""
+
+        inputs = [v if _ATOM.fullmatch(v) else f"({v})" for v in inputs]
+
+        def reg(r: int) -> str:
+            if r < n_in:
+                return inputs[r]
+            if r < n_in + n_c:
+                return f"{consts}[{r - n_in}]"
+            return f"{prefix}{r}"
+
+        for op, d, a, b in tape.code.tolist():
+            self.line(f"{reg(d)} = {_instruction(op, reg(a), b, reg)}")
+        for j, r in enumerate(tape.out_idx.tolist()):
+            self.line(f"{outputs[j]} = {reg(r)}")
+
+    def body(self) -> list[str]:
+        """Views first, then the statements."""
+        return ["    " + v for v in self.views] + self.lines
+
+
+class _Indent:
+    def __init__(self, writer: CodeWriter) -> None:
+        self.writer = writer
+
+    def __enter__(self) -> None:
+        self.writer._indent += 1
+
+    def __exit__(self, *exc) -> None:
+        self.writer._indent -= 1
+
+
+def _instruction(op: int, a: str, b: int, reg) -> str:
+    """Source of one tape instruction (the same operations as :func:`tape.tape_run`)."""
+    if op in _BIN:
+        return f"{a} {_BIN[op]} {reg(b)}"
+    if op == NEG:
+        return f"-{a}"
+    if op == COPY:
+        return a
+    if op == IPOW:
+        return _ipow(a, b)
+    if op in _CALL:
+        return f"{_CALL[op]}({a})"
+    if op in _GUARDED:
+        return _GUARDED[op].format(a=a, b=reg(b) if op in (MIN, MAX, ATAN2, POW) else "")
+    raise ValueError(f"unknown tape opcode {op}")
+
+
+def _ipow(a: str, e: int) -> str:
+    """``a ** e`` by the interpreter's squaring sequence, unrolled for the literal ``e``."""
+    n = abs(e)
+    result: str | None = None
+    base = a
+    while n > 0:
+        if n & 1:
+            result = base if result is None else f"({result} * {base})"
+        n >>= 1
+        if n:
+            base = f"({base} * {base})"
+    if result is None:
+        return "1.0"
+    return result if e >= 0 else f"(1.0 / {result})"
