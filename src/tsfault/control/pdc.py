@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-import numba
 import numpy as np
 import sympy as sp
 
@@ -25,21 +24,6 @@ Feedback = Literal["estimate", "state"]
 def _check_feedback(feedback: str) -> None:
     if feedback not in ("estimate", "state"):
         raise InvalidValueError(f"feedback = {feedback!r}; expected 'estimate' or 'state'")
-
-
-@numba.njit(cache=True, error_model="numpy")
-def pdc_into(h, K, xfb, u):  # pragma: no cover - compiled
-    """``u = Σ_i h_i K_i x_fb``; rules with ``h_i = 0`` skipped."""
-    L, m, n = K.shape
-    for a in range(m):
-        u[a] = 0.0
-    for i in range(L):
-        if h[i] > 0.0:
-            for a in range(m):
-                acc = 0.0
-                for b in range(n):
-                    acc += K[i, a, b] * xfb[b]
-                u[a] += h[i] * acc
 
 
 @dataclass(frozen=True)
@@ -69,9 +53,17 @@ class PDCController:
         L = model.n_rules
         if self.gains.shape != (L, m, n):
             raise ShapeError(f"PDC gains have shape {self.gains.shape}; expected ({L}, {m}, {n})")
-        K = w.param("ctrl_K", self.gains)
-        w.comment("PDC controller")
-        w.line(f"{w.helper(pdc_into)}({h}, {K}, {xfb}, {u})")
+        K, at = w.param("ctrl_K", self.gains), w.at
+        w.comment("PDC controller u = Σ_i h_i K_i x_fb; rules with h_i = 0 skipped")
+        w.line(f"for a in range({m}):")
+        w.line(f"    {at(u, 'a')} = 0.0")
+        w.line(f"for i in range({L}):")
+        w.line(f"    if {at(h, 'i')} > 0.0:")
+        w.line(f"        for a in range({m}):")
+        w.line("            acc = 0.0")
+        w.line(f"            for b in range({n}):")
+        w.line(f"                acc += {at(K, 'i', 'a', 'b')} * {at(xfb, 'b')}")
+        w.line(f"            {at(u, 'a')} += {at(h, 'i')} * acc")
 
 
 @dataclass(frozen=True)
@@ -109,8 +101,8 @@ class ExpressionController:
         exprs = [e.subs(subs, simultaneous=True) for e in self.exprs]
         tape = compile_tape(exprs, (*plant.states, self.time))
         w.comment("controller u = kappa(x_fb, t)")
-        inputs = [f"{xfb}[{b}]" for b in range(plant.n_states)] + ["t"]
-        w.tape(tape, "c_", inputs, [f"{u}[{a}]" for a in range(m)])
+        inputs = [w.at(xfb, b) for b in range(plant.n_states)] + ["t"]
+        w.tape(tape, "c_", inputs, [w.at(u, a) for a in range(m)])
 
 
 Controller = PDCController | ExpressionController | None

@@ -143,7 +143,7 @@ class Estimator(ABC):
     def emit_estimate(self, w: CodeWriter, dims: Dims) -> None:
         """Default: ``x̂`` is the state vector itself."""
         w.line(f"for b in range({dims.n}):")
-        w.line(f"    {Names.xe}[b] = {Names.xs}[b]")
+        w.line(f"    {w.at(Names.xe, 'b')} = {w.at(Names.xs, 'b')}")
 
     @abstractmethod
     def emit_dynamics(self, w: CodeWriter, dims: Dims) -> None:

@@ -41,11 +41,11 @@ class FilterDerivative(DerivativeEstimator):
         return w0
 
     def emit(self, w: CodeWriter, dims: Dims) -> None:
-        tau = w.param("filt_tau", [self.tau])
+        tau = w.at(w.param("filt_tau", [self.tau]), 0)
         o = self.order
         d, xd, dxd = Names.d, Names.ds_states, Names.dds
         w.comment("derivative filter (45): tau w_k' + w_k = w_{k-1}, w_0 = y, y_e^(k) = w_k'")
-        w.line(f"for j in range({dims.p}):")
-        w.line(f"    for k in range({o}):")
-        w.line(f"        {d}[k + 1, j] = ({d}[k, j] - {xd}[j * {o} + k]) / {tau}[0]")
-        w.line(f"        {dxd}[j * {o} + k] = {d}[k + 1, j]")
+        for j in range(dims.p):
+            for k in range(o):
+                w.line(f"{w.at(d, k + 1, j)} = ({w.at(d, k, j)} - {w.at(xd, j * o + k)}) / {tau}")
+                w.line(f"{w.at(dxd, j * o + k)} = {w.at(d, k + 1, j)}")

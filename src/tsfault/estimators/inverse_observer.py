@@ -19,31 +19,22 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from tsfault.estimators.base import Dims, Estimator, Names
 from tsfault.estimators.derivative import FilterDerivative
-from tsfault.estimators.luenberger import PremiseSource, emit_ts_observer, init_observer
+from tsfault.estimators.luenberger import (
+    PremiseSource,
+    emit_gain_injection,
+    emit_ts_observer,
+    init_observer,
+)
 from tsfault.estimators.reconstruction import NonlinearReconstruction, TSInverseReconstruction
 from tsfault.inverse.linear import TSInverse, ts_inverse
 from tsfault.inverse.nonlinear import NonlinearInverse, nonlinear_inverse
 from tsfault.model.codegen import CodeWriter
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.ts_model import TSModel
-
-
-@numba.njit(cache=True, error_model="numpy")
-def gain_injection(h, K, innov, fx, dxs):  # pragma: no cover - compiled
-    """``dxs = fx − Σ_i h_i K_i innov`` (Remark 4); rules with ``h_i = 0`` skipped."""
-    L, n, p = K.shape
-    for r in range(n):
-        acc = fx[r]
-        for i in range(L):
-            if h[i] > 0.0:
-                for jj in range(p):
-                    acc -= h[i] * K[i, r, jj] * innov[jj]
-        dxs[r] = acc
 
 
 @dataclass(frozen=True)
@@ -131,16 +122,15 @@ class NonlinearInverseObserver(Estimator):
     def emit_dynamics(self, w: CodeWriter, dims: Dims) -> None:
         """Remark 4: ``x̂' = f(x̂, u + μ̂) − Σ h_i K_i (h(x̂) − y)`` on the estimator's own model."""
         n, m, p = dims.n, dims.m, dims.p
-        xs, y, u, mh = Names.xs, Names.y, Names.u, Names.muhat
+        at = w.at
         K = w.param("obs_K", self.gains)
         innov = w.work("obs_innov", p)
         fx = w.work("obs_fx", n)
-        fn = w.helper(gain_injection)
-        xin = [f"{xs}[{b}]" for b in range(n)]
+        xin = [at(Names.xs, b) for b in range(n)]
         w.comment("observer of Remark 4 on its own model of f and h")
-        w.tape(self.plant.h_tape(), "eh_", xin, [f"{innov}[{j}]" for j in range(p)])
-        w.line(f"for j in range({p}):")
-        w.line(f"    {innov}[j] -= {y}[j]")
-        vin = [f"{u}[{a}] + {mh}[{a}]" for a in range(m)]
-        w.tape(self.plant.f_tape(), "ef_", xin + vin, [f"{fx}[{r}]" for r in range(n)])
-        w.line(f"{fn}({Names.h}, {K}, {innov}, {fx}, {Names.dxs})")
+        w.tape(self.plant.h_tape(), "eh_", xin, [at(innov, j) for j in range(p)])
+        for j in range(p):
+            w.line(f"{at(innov, j)} -= {at(Names.y, j)}")
+        vin = [f"{at(Names.u, a)} + {at(Names.muhat, a)}" for a in range(m)]
+        w.tape(self.plant.f_tape(), "ef_", xin + vin, [at(fx, r) for r in range(n)])
+        emit_gain_injection(w, dims, K, innov, fx)

@@ -10,7 +10,6 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-import numba
 import numpy as np
 
 from tsfault.errors import InvalidValueError, ShapeError
@@ -58,51 +57,54 @@ def init_observer(obs, *, with_tau: bool = False) -> None:
         object.__setattr__(obs, "tau", positive("filter time constant tau", obs.tau))
 
 
-@numba.njit(cache=True, error_model="numpy")
-def ts_observer_rhs(h, A, B, C, K, xs, v, y, innov, dxs):  # pragma: no cover - compiled
-    """``dxs = Σ_i h_i [A_i xs + B_i v − K_i (ŷ − y)]``, ``ŷ = Σ_i h_i C_i xs`` (52).
-
-    Rules with ``h_i = 0`` are skipped; ``innov`` (p,) receives ``ŷ − y``.
-    """
-    L, n, m = B.shape
-    p = C.shape[1]
-    for jj in range(p):
-        acc = 0.0
-        for i in range(L):
-            if h[i] > 0.0:
-                for b in range(n):
-                    acc += h[i] * C[i, jj, b] * xs[b]
-        innov[jj] = acc - y[jj]
-    for r in range(n):
-        acc = 0.0
-        for i in range(L):
-            if h[i] > 0.0:
-                ai = 0.0
-                for b in range(n):
-                    ai += A[i, r, b] * xs[b]
-                for a in range(m):
-                    ai += B[i, r, a] * v[a]
-                for jj in range(p):
-                    ai -= K[i, r, jj] * innov[jj]
-                acc += h[i] * ai
-        dxs[r] = acc
-
-
 def emit_ts_observer(w: CodeWriter, dims: Dims, model: TSModel, gains, *, with_fault: bool):
-    """Source of the T–S observer (52) (``with_fault``: the input is ``u + μ̂``)."""
+    """Source of the T–S observer (52): ``xs' = Σ_i h_i [A_i xs + B_i v − K_i (ŷ − y)]``,
+    ``ŷ = Σ_i h_i C_i xs``, with ``v = u + μ̂`` (``with_fault``) or ``u``; rules with
+    ``h_i = 0`` skipped."""
+    n, m, p, L = dims.n, dims.m, dims.p, dims.L
     A = w.param("obs_A", model.A)
     B = w.param("obs_B", model.B)
     C = w.param("obs_C", model.C)
     K = w.param("obs_K", gains)
-    v = w.work("obs_v", dims.m)
-    innov = w.work("obs_innov", dims.p)
-    fn = w.helper(ts_observer_rhs)
-    u, mh = Names.u, Names.muhat
+    v = w.work("obs_v", m)
+    innov = w.work("obs_innov", p)
+    at, h, xs = w.at, Names.h, Names.xs
     w.comment("T–S observer (52)" + (" with the fault estimate" if with_fault else ""))
-    w.line(f"for a in range({dims.m}):")
-    w.line(f"    {v}[a] = {u}[a] + {mh}[a]" if with_fault else f"    {v}[a] = {u}[a] + 0.0")
-    w.line(f"{fn}({Names.h}, {A}, {B}, {C}, {K}, {Names.xs}, {v}, {Names.y}, {innov}, "
-           f"{Names.dxs})")  # fmt: skip
+    w.line(f"for a in range({m}):")
+    extra = at(Names.muhat, "a") if with_fault else "0.0"
+    w.line(f"    {at(v, 'a')} = {at(Names.u, 'a')} + {extra}")
+    w.line(f"for jj in range({p}):")
+    w.line("    acc = 0.0")
+    w.line(f"    for i in range({L}):")
+    w.line(f"        if {at(h, 'i')} > 0.0:")
+    w.line(f"            for b in range({n}):")
+    w.line(f"                acc += {at(h, 'i')} * {at(C, 'i', 'jj', 'b')} * {at(xs, 'b')}")
+    w.line(f"    {at(innov, 'jj')} = acc - {at(Names.y, 'jj')}")
+    w.line(f"for r in range({n}):")
+    w.line("    acc = 0.0")
+    w.line(f"    for i in range({L}):")
+    w.line(f"        if {at(h, 'i')} > 0.0:")
+    w.line("            ai = 0.0")
+    w.line(f"            for b in range({n}):")
+    w.line(f"                ai += {at(A, 'i', 'r', 'b')} * {at(xs, 'b')}")
+    w.line(f"            for a in range({m}):")
+    w.line(f"                ai += {at(B, 'i', 'r', 'a')} * {at(v, 'a')}")
+    w.line(f"            for jj in range({p}):")
+    w.line(f"                ai -= {at(K, 'i', 'r', 'jj')} * {at(innov, 'jj')}")
+    w.line(f"            acc += {at(h, 'i')} * ai")
+    w.line(f"    {at(Names.dxs, 'r')} = acc")
+
+
+def emit_gain_injection(w: CodeWriter, dims: Dims, K: str, innov: str, fx: str) -> None:
+    """``dxs = fx − Σ_i h_i K_i innov`` (Remark 4); rules with ``h_i = 0`` skipped."""
+    at, h = w.at, Names.h
+    w.line(f"for r in range({dims.n}):")
+    w.line(f"    acc = {at(fx, 'r')}")
+    w.line(f"    for i in range({dims.L}):")
+    w.line(f"        if {at(h, 'i')} > 0.0:")
+    w.line(f"            for jj in range({dims.p}):")
+    w.line(f"                acc -= {at(h, 'i')} * {at(K, 'i', 'r', 'jj')} * {at(innov, 'jj')}")
+    w.line(f"    {at(Names.dxs, 'r')} = acc")
 
 
 @dataclass(frozen=True)

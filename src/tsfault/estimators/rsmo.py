@@ -233,17 +233,17 @@ class SlidingModeObserver(Estimator):
         if not self.local:
             super().emit_estimate(w, dims)
             return
-        xe, xs, n = Names.xe, Names.xs, dims.n
+        xe, xs, n, at = Names.xe, Names.xs, dims.n, w.at
         w.comment("x̂ = Σ_i x̂_i (34)")
         w.line(f"for b in range({n}):")
-        w.line(f"    {xe}[b] = 0.0")
+        w.line(f"    {at(xe, 'b')} = 0.0")
         w.line(f"for i in range({dims.L}):")
         w.line(f"    for b in range({n}):")
-        w.line(f"        {xe}[b] += {xs}[i * {n} + b]")
+        w.line(f"        {at(xe, 'b')} += {at(xs, f'i * {n} + b')}")
 
     def emit_dynamics(self, w: CodeWriter, dims: Dims) -> None:
         m = self.model
-        args = [
+        params = [
             w.param("obs_A", m.A),
             w.param("obs_B", m.B),
             w.param("obs_C", m.C),
@@ -251,16 +251,19 @@ class SlidingModeObserver(Estimator):
             w.param("smo_F", self.sliding),
             w.param("smo_rho", self.rho),
         ]
-        scal = w.param("smo_scalars", [self.eta, self.beta, self.boundary_layer])
+        w.param("smo_scalars", [self.eta, self.beta, self.boundary_layer])
+        scal = [w.at("smo_scalars", k) for k in range(3)]
         work = [
             w.work("smo_ey", dims.p),
             w.work("smo_s", self.sliding.shape[1]),
             w.work("smo_g", dims.m),
             w.work("smo_nu", dims.m),
         ]
+        N = Names
+        arrays = [w.view(a) for a in (N.h, N.y, N.u, N.xs, N.dxs, *params)]
+        scratch = [w.view(a) for a in work]
         fn = w.helper(rsmo_rhs)
         w.comment("sliding-mode observer (20)-(24)" + ("" if self.local else ", blended"))
         w.line(
-            f"{fn}({Names.h}, {Names.y}, {Names.u}, {Names.xs}, {Names.dxs}, {', '.join(args)}, "
-            f"{scal}[0], {scal}[1], {scal}[2], {not self.local}, {', '.join(work)})"
+            f"{fn}({', '.join(arrays)}, {', '.join(scal)}, {not self.local}, {', '.join(scratch)})"
         )

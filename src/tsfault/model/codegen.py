@@ -56,7 +56,8 @@ from tsfault.model.tape import (
     Tape,
 )
 
-_ATOM = re.compile(r"[A-Za-z_][A-Za-z_0-9]*(\[[0-9, ]+\])?")
+_ATOM = re.compile(r"[A-Za-z_][A-Za-z_0-9]*(\[[A-Za-z_0-9, +*]+\])?")
+_NAME = re.compile(r"[A-Za-z_][A-Za-z_0-9]*")
 _BIN = {MUL: "*", ADD: "+", SUB: "-", DIV: "/"}
 _CALL = {
     SIN: "math.sin",
@@ -124,13 +125,6 @@ class Layout:
     def __contains__(self, name: str) -> bool:
         return name in self.blocks
 
-    def view(self, block: Block) -> str:
-        """Source of a view of ``block`` in this vector."""
-        flat = f"{self.vector}[{block.offset}:{block.stop}]"
-        if len(block.shape) == 1:
-            return flat
-        return f"{flat}.reshape({block.shape!r})"
-
     def fill(self, values: dict[str, np.ndarray], dtype=float) -> np.ndarray:
         """The flat vector with every block set from ``values`` (by name)."""
         out = np.zeros(max(self.size, 1), dtype=dtype)
@@ -145,7 +139,12 @@ class Layout:
 
 
 class CodeWriter:
-    """Collects the source lines, parameter blocks, work vectors and imports of one function."""
+    """Collects the source lines, parameter blocks, work vectors and imports of one function.
+
+    Generated code reads and writes named blocks by flat indexing with literal offsets
+    (:meth:`at`), not through array views: a view costs two atomic reference-count updates per
+    evaluation, which dominates a small right-hand side.
+    """
 
     def __init__(self) -> None:
         self.pf = Layout("pf")
@@ -154,39 +153,65 @@ class CodeWriter:
         self.pf_values: dict[str, np.ndarray] = {}
         self.pi_values: dict[str, np.ndarray] = {}
         self.imports: dict[str, str] = {}  # local name -> "module:function"
-        self.views: list[str] = []  # view bindings at the top of the function
+        self.names: dict[str, tuple[str, Block]] = {}  # block name -> (vector, block)
         self.lines: list[str] = []
         self._indent = 1
 
     # -- layouts -------------------------------------------------------------------------------
+    def bind(self, name: str, vector: str, block: Block) -> None:
+        """Make block ``name`` of ``vector`` (e.g. a block of the state ``s``) addressable."""
+        if name in self.names:
+            raise ValueError(f"name {name!r} bound twice")
+        self.names[name] = (vector, block)
+
     def param(self, name: str, values, *, integer: bool = False) -> str:
-        """A run-time parameter block named ``name`` holding ``values``; returns its view name."""
+        """A run-time parameter block named ``name`` holding ``values``; returns ``name``."""
         arr = np.ascontiguousarray(values, dtype=np.int64 if integer else float)
         if arr.ndim == 0:
             arr = arr.reshape(1)
         layout, store = (self.pi, self.pi_values) if integer else (self.pf, self.pf_values)
-        block = layout.add(name, arr.shape)
+        self.bind(name, layout.vector, layout.add(name, arr.shape))
         store[name] = arr
-        self.views.append(f"{name} = {layout.view(block)}")
         return name
 
     def work(self, name: str, shape: tuple[int, ...] | int) -> str:
-        """A scratch vector named ``name`` (contents undefined at entry); returns its name."""
-        block = self.wk.add(name, shape)
-        self.views.append(f"{name} = {self.wk.view(block)}")
+        """A scratch block named ``name`` (contents undefined at entry); returns ``name``."""
+        self.bind(name, "wk", self.wk.add(name, shape))
         return name
+
+    def at(self, name: str, *index) -> str:
+        """Source of element ``name[index]`` (ints or source expressions), flat-indexed."""
+        vector, block = self.names[name]
+        if len(index) != len(block.shape):
+            raise ValueError(f"{name} has shape {block.shape}; indexed with {index}")
+        const, terms = block.offset, []
+        stride = 1
+        for size, idx in zip(reversed(block.shape), reversed(index), strict=True):
+            if isinstance(idx, int):
+                const += idx * stride
+            else:
+                idx = str(idx) if _NAME.fullmatch(str(idx)) else f"({idx})"
+                terms.append(idx if stride == 1 else f"{idx} * {stride}")
+            stride *= size
+        parts = [*reversed(terms), str(const)] if const or not terms else list(reversed(terms))
+        return f"{vector}[{' + '.join(parts)}]"
+
+    def view(self, name: str) -> str:
+        """Source of an array view of block ``name`` (for compiled helpers that take arrays)."""
+        vector, block = self.names[name]
+        flat = f"{vector}[{block.offset}:{block.stop}]"
+        return flat if len(block.shape) == 1 else f"{flat}.reshape({block.shape!r})"
 
     def helper(self, func) -> str:
         """Import a public compiled helper into the generated module; returns its local name."""
         module, qual = func.__module__, func.__name__
         if qual.startswith("_"):
             raise ValueError(f"helper {module}.{qual} is private; expose a public name")
-        local = qual
-        have = self.imports.get(local)
+        have = self.imports.get(qual)
         if have is not None and have != f"{module}:{qual}":
-            raise ValueError(f"two helpers named {local!r}: {have} and {module}:{qual}")
-        self.imports[local] = f"{module}:{qual}"
-        return local
+            raise ValueError(f"two helpers named {qual!r}: {have} and {module}:{qual}")
+        self.imports[qual] = f"{module}:{qual}"
+        return qual
 
     # -- source --------------------------------------------------------------------------------
     def line(self, text: str) -> None:
@@ -208,14 +233,13 @@ class CodeWriter:
             raise ValueError(f"tape {prefix!r} has {tape.n_out} outputs; got {len(outputs)}")
         n_in, n_c = tape.n_in, tape.consts.shape[0]
         consts = self.param(f"{prefix}c", tape.consts) if n_c else ""
-
         inputs = [v if _ATOM.fullmatch(v) else f"({v})" for v in inputs]
 
         def reg(r: int) -> str:
             if r < n_in:
                 return inputs[r]
             if r < n_in + n_c:
-                return f"{consts}[{r - n_in}]"
+                return self.at(consts, r - n_in)
             return f"{prefix}{r}"
 
         for op, d, a, b in tape.code.tolist():
@@ -224,8 +248,7 @@ class CodeWriter:
             self.line(f"{outputs[j]} = {reg(r)}")
 
     def body(self) -> list[str]:
-        """Views first, then the statements."""
-        return ["    " + v for v in self.views] + self.lines
+        return list(self.lines)
 
 
 class _Indent:

@@ -62,7 +62,7 @@ COVERAGE_SAMPLES = 2001
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _mf_eval(kind, a, b, c, d, z):  # pragma: no cover - compiled
+def mf_grade(kind, a, b, c, d, z):  # pragma: no cover - compiled
     """Membership grade of ``z`` for one function given by its kind code and four parameters."""
     if kind == TRAPEZOID:
         # Plateau first: with b = -inf or c = +inf this is the only branch that sees infinities
@@ -100,7 +100,7 @@ def mf_value(kind, par, z):  # pragma: no cover - compiled
     z : float
         Premise value; ``NaN`` gives ``NaN``, infinities are allowed.
     """
-    return _mf_eval(kind, par[0], par[1], par[2], par[3], z)
+    return mf_grade(kind, par[0], par[1], par[2], par[3], z)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -152,7 +152,7 @@ def rule_weights_into(z, lo, hi, mf_kind, mf_par, rule_sets, nu_work, h_out):  #
         for j in range(q):
             zj = min(max(z[j], lo[j]), hi[j])
             s = rule_sets[i, j]
-            nu *= _mf_eval(
+            nu *= mf_grade(
                 mf_kind[j, s],
                 mf_par[j, s, 0],
                 mf_par[j, s, 1],

@@ -41,7 +41,6 @@ def run(s0, dt, n_steps, method, stride, bound, pf, pi, sig):
     K = np.zeros((4, n_s))
     st = np.empty(n_s)
     rec = np.empty(N_REC)
-    junk = np.empty(N_REC)
     c_node = (0.0, 0.5, 0.5, 1.0)  # RK4 nodes; stage j evaluates at s + c_j dt K[j - 1]
     status = 0
     k_fail = -1
@@ -56,7 +55,8 @@ def run(s0, dt, n_steps, method, stride, bound, pf, pi, sig):
                 hj = c_node[j] * dt
                 for q in range(n_s):
                     st[q] = s[q] + hj * K[j - 1, q]
-            rhs(t + c_node[j] * dt, t, st, K[j], rec if j == 0 else junk, pf, pi, wk, sig)
+            # every stage writes rec; the row is copied right after stage 0
+            rhs(t + c_node[j] * dt, t, st, K[j], rec, pf, pi, wk, sig)
             if j == 0 and k % stride == 0:
                 row = k // stride
                 for q in range(n_s):

@@ -15,25 +15,20 @@ STATUS_OK, STATUS_NONFINITE, STATUS_BOUND = 0, 1, 2
 
 
 @numba.njit(cache=True, error_model="numpy")
-def fault_into(t, t_step, kinds, chans, par, mu):  # pragma: no cover - compiled
-    """``mu`` (m,) = the fault profile (see :meth:`FaultProfile.arrays`) at ``t``; a term is
-    active iff it is active at the step start ``t_step``."""
-    for a in range(mu.shape[0]):
-        mu[a] = 0.0
-    for k in range(kinds.shape[0]):
-        if par[k, 1] <= t_step + 1e-12 and t_step < par[k, 2] - 1e-12:
-            amp = par[k, 0]
-            tau = t - par[k, 3]
-            kind = kinds[k]
-            if kind == 0:
-                v = amp
-            elif kind == 1:
-                v = amp * math.sin(par[k, 4] * tau + par[k, 5])
-            elif kind == 2:
-                v = amp * (1.0 - math.exp(-par[k, 6] * tau))
-            else:
-                v = amp * tau
-            mu[chans[k]] += v
+def fault_term(t, t_step, kind, amp, t_on, t_off, t_ref, omega, phase, rate):  # pragma: no cover
+    """Value at ``t`` of one fault term (see :meth:`FaultProfile.arrays`); it is active iff it
+    is active at the step start ``t_step``. Kinds: 0 step, 1 sine, 2 exponential rise, 3 ramp.
+    """
+    if not (t_on <= t_step + 1e-12 and t_step < t_off - 1e-12):
+        return 0.0
+    tau = t - t_ref
+    if kind == 0:
+        return amp
+    if kind == 1:
+        return amp * math.sin(omega * tau + phase)
+    if kind == 2:
+        return amp * (1.0 - math.exp(-rate * tau))
+    return amp * tau
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -53,9 +48,9 @@ def interp_into(table, t0, dt, t, out):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, error_model="numpy")
-def held_index(table, dt_s, t_step):  # pragma: no cover - compiled
-    """Row of the sample held at the step start ``t_step`` (0 for a one-row table)."""
-    if table.shape[0] == 1:
+def held_index(n_rows, dt_s, t_step):  # pragma: no cover - compiled
+    """Row of the sample held at the step start ``t_step`` in a table of ``n_rows`` rows."""
+    if n_rows == 1:
         return 0
     k = math.floor(t_step / dt_s + 1e-9)
-    return min(max(k, 0), table.shape[0] - 1)
+    return min(max(k, 0), n_rows - 1)

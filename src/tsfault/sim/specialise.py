@@ -39,6 +39,12 @@ from tsfault.sim.loop_template import LOOPS
 #: Where ``u`` and ``y`` come from: the simulated plant, or recorded data (with or without
 #: recorded states for measured premise variables).
 MODES = ("closed-loop", "data", "data-x")
+#: The signals (fields of :class:`tsfault.sim.simulate.Signals`) each mode reads.
+SIGNALS = {
+    "closed-loop": ("FK", "FC", "FP", "W", "V", "dt_w", "dt_v"),
+    "data": ("d_t0", "d_dt", "DU", "DY"),
+    "data-x": ("d_t0", "d_dt", "DU", "DY", "DX"),
+}
 
 
 @dataclass(frozen=True)
@@ -87,7 +93,13 @@ def specialise(
         record.add(name, size)
 
     w = CodeWriter()
-    _emit_rhs(w, plant, estimator, controller, model, dims, mode, record)
+    for name, block in states.blocks.items():
+        if name != "x" or mode != "data-x":  # data-x: x is the recorded state (a work block)
+            w.bind(name, "s", block)
+        w.bind({"x": "dx", "xs": Names.dxs, "xd": Names.dds}[name], "ds", block)
+    for name, block in record.blocks.items():
+        w.bind(f"rec_{name}", "rec", block)
+    _emit_rhs(w, plant, estimator, controller, model, dims, mode)
     source = _module_source(w, states, record, dims, mode)
     modules = [v.split(":")[0] for v in w.imports.values()]
     modules += [runtime.__name__, "tsfault.sim.loop_template"]
@@ -103,81 +115,84 @@ def specialise(
     )
 
 
-def _emit_rhs(w: CodeWriter, plant, estimator, controller, model, dims: Dims, mode, record):
+def _emit_rhs(w: CodeWriter, plant, estimator, controller, model, dims: Dims, mode: str):
     n, m, p = dims.n, dims.m, dims.p
-    N = Names
+    N, at = Names, w.at
     for name, size in (("y", p), ("u", m), ("mu", m), ("muhat", m), ("xe", n), ("h", dims.L)):
         w.work(name, size)
-    order = estimator.derivative.order if estimator and estimator.derivative else 0
-    w.work("d", (order + 1, p))
+    deriv = estimator.derivative if estimator is not None else None
+    w.work("d", ((deriv.order if deriv else 0) + 1, p))
     if mode == "data-x":
         w.work("x", n)
-        w.line(f"interp_into(DX, d_t0, d_dt, t, {N.x})")
+        w.line(f"interp_into(DX, d_t0, d_dt, t, {w.view(N.x)})")
     # 1. the state estimate
     if estimator is not None:
         estimator.emit_estimate(w, dims)
     else:
-        w.line(f"for b in range({n}):")
-        w.line(f"    {N.xe}[b] = {N.x}[b]")
+        for b in range(n):
+            w.line(f"{at(N.xe, b)} = {at(N.x, b)}")
     # 2. the measured output
     if mode == "closed-loop":
         w.comment("measured output y = h(x) + v (2)")
-        w.tape(plant.h_tape(), "h_", [f"{N.x}[{b}]" for b in range(n)],
-               [f"{N.y}[{j}]" for j in range(p)])  # fmt: skip
-        w.line("iv = held_index(V, dt_v, t_step)")
-        w.line(f"for j in range({p}):")
-        w.line(f"    {N.y}[j] += V[iv, j]")
+        w.tape(plant.h_tape(), "h_", [at(N.x, b) for b in range(n)],
+               [at(N.y, j) for j in range(p)])  # fmt: skip
+        w.line("iv = held_index(V.shape[0], dt_v, t_step)")
+        for j in range(p):
+            w.line(f"{at(N.y, j)} += V[iv, {j}]")
     else:
-        w.line(f"interp_into(DY, d_t0, d_dt, t, {N.y})")
+        w.line(f"interp_into(DY, d_t0, d_dt, t, {w.view(N.y)})")
     # 3. the rule weights
     if model is not None:
         src = N.x if estimator is None or estimator.premise_source == "state" else N.xe
         emit_weights(w, model.premise, plant, src, N.h)
     else:
-        w.line(f"{N.h}[0] = 1.0")
+        w.line(f"{at(N.h, 0)} = 1.0")
     # 4. the input
     if mode != "closed-loop":
-        w.line(f"interp_into(DU, d_t0, d_dt, t, {N.u})")
+        w.line(f"interp_into(DU, d_t0, d_dt, t, {w.view(N.u)})")
     elif controller is None:
-        w.line(f"for a in range({m}):")
-        w.line(f"    {N.u}[a] = 0.0")
+        for a in range(m):
+            w.line(f"{at(N.u, a)} = 0.0")
     else:
         xfb = N.x if controller.feedback == "state" else N.xe
         controller.emit(w, plant, model, xfb, N.h, N.u)
     # 5. the fault
     if mode == "closed-loop":
-        w.line("fault_into(t, t_step, FK, FC, FP, mu)")
+        w.comment("fault mu(t), active terms taken at the step start")
+        for a in range(m):
+            w.line(f"{at('mu', a)} = 0.0")
+        w.line("for k in range(FK.shape[0]):")
+        w.line(f"    {at('mu', 'FC[k]')} += fault_term(t, t_step, FK[k], FP[k, 0], FP[k, 1], "
+               "FP[k, 2], FP[k, 3], FP[k, 4], FP[k, 5], FP[k, 6])")  # fmt: skip
     else:
-        w.line(f"for a in range({m}):")
-        w.line("    mu[a] = math.nan  # unknown in recorded data")
+        for a in range(m):
+            w.line(f"{at('mu', a)} = math.nan  # unknown in recorded data")
     # 6.-8. derivative estimate, fault reconstruction, estimator dynamics
-    w.line(f"for j in range({p}):")
-    w.line(f"    {N.d}[0, j] = {N.y}[j]")
-    w.line(f"for a in range({m}):")
-    w.line(f"    {N.muhat}[a] = math.nan")
+    for j in range(p):
+        w.line(f"{at(N.d, 0, j)} = {at(N.y, j)}")
+    for a in range(m):
+        w.line(f"{at(N.muhat, a)} = math.nan")
     if estimator is not None:
-        if estimator.derivative is not None:
-            estimator.derivative.emit(w, dims)
+        if deriv is not None:
+            deriv.emit(w, dims)
         if estimator.reconstruction is not None:
             estimator.reconstruction.emit(w, dims)
         estimator.emit_dynamics(w, dims)
     # 9. the plant
     if mode == "closed-loop":
-        fx = w.work("plant_fx", n)
         w.comment("plant x' = f(x, u + mu) + w (2)")
-        vin = [f"{N.u}[{a}] + mu[{a}]" for a in range(m)]
-        w.tape(plant.f_tape(), "f_", [f"{N.x}[{b}]" for b in range(n)] + vin,
-               [f"{fx}[{r}]" for r in range(n)])  # fmt: skip
-        w.line("iw = held_index(W, dt_w, t_step)")
-        w.line(f"for r in range({n}):")
-        w.line(f"    dx[r] = {fx}[r] + W[iw, r]")
+        vin = [f"{at(N.u, a)} + {at('mu', a)}" for a in range(m)]
+        w.line("iw = held_index(W.shape[0], dt_w, t_step)")
+        w.tape(plant.f_tape(), "f_", [at(N.x, b) for b in range(n)] + vin,
+               [f"fx{r}" for r in range(n)])  # fmt: skip
+        for r in range(n):
+            w.line(f"{at('dx', r)} = fx{r} + W[iw, {r}]")
     else:
-        w.line(f"for r in range({n}):")
-        w.line("    dx[r] = 0.0")
+        for r in range(n):
+            w.line(f"{at('dx', r)} = 0.0")
     for name in ("u", "y", "mu", "muhat"):
-        b = record[name]
-        w.line(f"for q in range({b.size}):")
-        w.line(f"    rec[{b.offset} + q] = {name}[q]")
+        for q in range(w.names[f"rec_{name}"][1].size):
+            w.line(f"{at(f'rec_{name}', q)} = {at(name, q)}")
 
 
 def _module_source(w: CodeWriter, states: Layout, record: Layout, dims: Dims, mode: str) -> str:
@@ -188,15 +203,9 @@ def _module_source(w: CodeWriter, states: Layout, record: Layout, dims: Dims, mo
         "import numba",
         "import numpy as np",
         "",
-        "from tsfault.sim.runtime import fault_into, held_index, interp_into",
+        "from tsfault.sim.runtime import fault_term, held_index, interp_into",
     ]
     head += [f"from {v.split(':')[0]} import {k}" for k, v in sorted(w.imports.items())]
-    views = []
-    for name, block in states.blocks.items():
-        dname = {"x": "dx", "xs": Names.dxs, "xd": Names.dds}[name]
-        views.append(f"    {dname} = ds[{block.offset}:{block.stop}]")
-        if name != "x" or mode != "data-x":  # data-x: x is the recorded state (a work vector)
-            views.append(f"    {name} = s[{block.offset}:{block.stop}]")
     lines = [
         *head,
         "",
@@ -207,8 +216,7 @@ def _module_source(w: CodeWriter, states: Layout, record: Layout, dims: Dims, mo
         "",
         '@numba.njit(cache=True, error_model="numpy")',
         "def rhs(t, t_step, s, ds, rec, pf, pi, wk, sig):",
-        "    FK, FC, FP, W, V, dt_w, dt_v, d_t0, d_dt, DU, DY, DX = sig",
-        *views,
+        *[f"    {name} = sig.{name}" for name in SIGNALS[mode]],
         *w.body(),
         "",
         LOOPS,
