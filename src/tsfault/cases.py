@@ -18,9 +18,8 @@ from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Any
 
-import numpy as np
-
 from tsfault.control.pdc import ExpressionController, PDCController
+from tsfault.design.format import format_design
 from tsfault.design.observer_gains import DesignResult, check_gains, design_observer_gains
 from tsfault.design.smo_gains import check_theorem1, design_theorem1
 from tsfault.errors import DesignError, NotApplicableError, UnknownCaseError
@@ -151,28 +150,6 @@ def designed_s2_gains(example: int) -> DesignResult:
     inv = ts_inverse(model)
     return design_observer_gains(
         inv.A_bar, model.C, alpha=DESIGN_ALPHA[example], name=f"example {example} (56)"
-    )
-
-
-def format_design(result: DesignResult) -> str:
-    gains = "\n".join(
-        f"  K_{i + 1} = {np.array2string(k, precision=4, suppress_small=True)}".replace(
-            "\n", "\n        "
-        )
-        for i, k in enumerate(result.gains)
-    )
-    return "\n".join(
-        [
-            f"designed gains for (56), status {result.status} (solver {result.solver}: "
-            f"{result.solver_status})",
-            gains,
-            f"  decay rate alpha = {result.alpha:g} (the P found certifies "
-            f"{result.decay_of_P:.4g}); cond P = {result.P_cond:.4g}",
-            f"  max ||K_i|| = {float(np.max(result.gain_norms)):.4g}; largest re-checked block "
-            f"eigenvalue {float(np.max(result.block_max_eig)):.3g} (< 0 required)",
-            f"  max Re eig(Ā_i - K_i C_j) over all i, j = {result.max_real_part:.4g}",
-            f"  {result.message}",
-        ]
     )
 
 

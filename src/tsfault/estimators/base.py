@@ -45,7 +45,10 @@ Recipe for a new estimator: one module with a frozen dataclass deriving from
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -89,13 +92,67 @@ class Names:
     muhat = "muhat"
 
 
+@dataclass(frozen=True)
+class Param:
+    """A parameter an estimator takes from a configuration (a TOML key), as plain data.
+
+    ``kind``: ``"number"`` (with ``minimum``, ``below``, ``positive``), ``"choice"`` (one of
+    ``choices``) or ``"array"``; ``default`` ``None`` means "absent unless given".
+    """
+
+    kind: Literal["number", "choice", "array"]
+    default: Any = None
+    minimum: float | None = None
+    below: float | None = None
+    positive: bool = False
+    choices: tuple[str, ...] = ()
+    help: str = ""
+
+
+@dataclass(frozen=True)
+class Design:
+    """A designed estimator's numbers: ``gains``, extra parameters it fixed (e.g. ``F``), and
+    the design's result object (with its numpy re-checked certificate)."""
+
+    gains: np.ndarray
+    params: Mapping[str, Any]
+    result: Any
+
+
 class Estimator(ABC):
-    """Base of every estimator (see the module docstring for the contract)."""
+    """Base of every estimator (see the module docstring for the contract).
+
+    Class-level description (used by the registry, the configuration reader and the reports):
+    ``kind`` (the TOML ``kind`` and the default ``name``), ``description``, ``parameters``
+    (TOML keys beyond the common ones) and ``design_options`` (keys of ``[estimator.design]``).
+    """
+
+    kind: ClassVar[str]
+    description: ClassVar[str]
+    parameters: ClassVar[Mapping[str, Param]] = MappingProxyType({})
+    design_options: ClassVar[Mapping[str, Param]] = MappingProxyType({})
 
     name: str
     model: TSModel  # supplies the rule weights h_i (and, for T–S forms, A_i, B_i, C_i)
     premise_source: str
     tunables: tuple[str, ...] = ()
+
+    # -- construction from a description ---------------------------------------------------
+    @classmethod
+    def applies_to(cls, plant, model: TSModel) -> str | None:
+        """``None`` if this kind of estimator can be built for ``plant`` and ``model``, else
+        the reason (checked before a design or a configuration builds one)."""
+        return None
+
+    @classmethod
+    @abstractmethod
+    def design(cls, plant, model: TSModel, params: Mapping[str, Any], options) -> Design:
+        """Design gains (and any parameters the design fixes) by LMIs; raises DesignError."""
+
+    @classmethod
+    @abstractmethod
+    def build(cls, plant, model: TSModel, gains, *, name: str, premise_source: str, **params):
+        """The estimator with these gains and parameters."""
 
     def applicability(self, plant) -> str | None:
         """``None`` if the estimator applies to ``plant``, else the reason."""
@@ -116,7 +173,8 @@ class Estimator(ABC):
         if reason is not None:
             raise NotApplicableError(reason)
 
-    def certificate(self) -> str:
+    def certificate(self, result=None) -> str:
+        """The design's certificate (``result`` of :meth:`design`), or a check of the gains."""
         return f"{self.name}: no certificate"
 
     def state_names(self, plant) -> tuple[str, ...]:

@@ -18,16 +18,21 @@ The gains ``K_i`` are those of (56): ``Σ_i Σ_j h_i h_j (Ā_i − K_i C_j)`` st
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
-from tsfault.estimators.base import Dims, Estimator, Names
+from tsfault.errors import TsfaultError
+from tsfault.estimators.base import Design, Dims, Estimator, Names, Param
 from tsfault.estimators.derivative import FilterDerivative
 from tsfault.estimators.luenberger import (
+    LMI_DESIGN_OPTIONS,
     PremiseSource,
+    check_text,
     emit_gain_injection,
     emit_ts_observer,
     init_observer,
+    lmi_gains,
 )
 from tsfault.estimators.reconstruction import NonlinearReconstruction, TSInverseReconstruction
 from tsfault.inverse.linear import TSInverse, ts_inverse
@@ -35,6 +40,30 @@ from tsfault.inverse.nonlinear import NonlinearInverse, nonlinear_inverse
 from tsfault.model.codegen import CodeWriter
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.ts_model import TSModel
+
+TAU = MappingProxyType(
+    {"tau": Param("number", 0.005, positive=True, help="filter (45) time constant, s")}
+)
+
+
+def design_56(model: TSModel, options, label: str) -> Design:
+    """LMI gains for (56), ``Ā_i − K_i C_j`` with ``Ā_i`` of the T–S inverse (50)-(51)."""
+    res = lmi_gains(ts_inverse(model).A_bar, model.C, options, f"{label} (56)")
+    return Design(res.gains, {}, res)
+
+
+def certificate_56(model: TSModel, gains, result, inverse: TSInverse | None = None) -> str:
+    """The T–S inverse's relative degree and conditioning, and the (56) certificate."""
+    try:
+        inv = inverse if inverse is not None else ts_inverse(model)
+    except TsfaultError as exc:
+        return f"T–S inverse (47)-(51) does not exist: {exc}"
+    head = (
+        f"T–S inverse (47)-(51) of {model.name or 'the model'}: vector relative degree "
+        f"r = {inv.r}; cond D_i = {', '.join(f'{c:.3g}' for c in inv.cond)}"
+    )
+    text = check_text(inv.A_bar, model.C, gains, result)
+    return head + "\n" + (text if result is not None else "given gains:\n" + text)
 
 
 @dataclass(frozen=True)
@@ -48,6 +77,29 @@ class TSInverseObserver(Estimator):
     premise_source: PremiseSource = "state"
     name: str = "s2-ts"
     tunables = ("gains", "tau")
+    kind = "s2-ts"
+    description = "strategy 2, T–S form (52)-(53)"
+    parameters = TAU
+    design_options = LMI_DESIGN_OPTIONS
+
+    @classmethod
+    def applies_to(cls, plant, model) -> str | None:
+        try:
+            ts_inverse(model)
+        except TsfaultError as exc:
+            return str(exc)
+        return None
+
+    @classmethod
+    def design(cls, plant, model, params, options, *, label: str = "") -> Design:
+        return design_56(model, options, label)
+
+    @classmethod
+    def build(cls, plant, model, gains, *, name: str, premise_source: str, **params):
+        return cls(model, gains, premise_source=premise_source, name=name, **params)
+
+    def certificate(self, result=None) -> str:
+        return certificate_56(self.model, self.gains, result, self.inverse)
 
     def __post_init__(self) -> None:
         init_observer(self, with_tau=True)
@@ -86,6 +138,22 @@ class NonlinearInverseObserver(Estimator):
     premise_source: PremiseSource = "state"
     name: str = "s2"
     tunables = ("gains", "tau")
+    kind = "s2"
+    description = "strategy 2, nonlinear form (Remark 4)"
+    parameters = TAU
+    design_options = LMI_DESIGN_OPTIONS
+
+    @classmethod
+    def design(cls, plant, model, params, options, *, label: str = "") -> Design:
+        return design_56(model, options, label)
+
+    @classmethod
+    def build(cls, plant, model, gains, *, name: str, premise_source: str, **params):
+        """Raises NotApplicableError (from the nonlinear inverse) if the plant has none."""
+        return cls(plant, model, gains, premise_source=premise_source, name=name, **params)
+
+    def certificate(self, result=None) -> str:
+        return certificate_56(self.model, self.gains, result)
 
     def __post_init__(self) -> None:
         init_observer(self, with_tau=True)

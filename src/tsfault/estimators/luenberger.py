@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Literal
 
 import numpy as np
 
 from tsfault.errors import InvalidValueError, ShapeError
-from tsfault.estimators.base import Dims, Estimator, Names
+from tsfault.estimators.base import Design, Dims, Estimator, Names, Param
 from tsfault.model.codegen import CodeWriter
 from tsfault.model.ts_model import TSModel
 
@@ -55,6 +56,35 @@ def init_observer(obs, *, with_tau: bool = False) -> None:
     check_premise_source(obs.premise_source)
     if with_tau:
         object.__setattr__(obs, "tau", positive("filter time constant tau", obs.tau))
+
+
+#: ``[estimator.design]`` of the LMI designs of ``A_i − K_i C_j`` / (56)
+#: (:func:`~tsfault.design.observer_gains.design_observer_gains`).
+LMI_DESIGN_OPTIONS = MappingProxyType(
+    {
+        "alpha": Param("number", 0.5, minimum=0.0, help="decay rate"),
+        "margin": Param("number", 1e-3, positive=True),
+        "max_gain_norm": Param("number", positive=True),
+        "cond_weight": Param("number", 1e-3, positive=True),
+    }
+)
+
+
+def lmi_gains(A, C, options, label: str):
+    """Gains of a common-Lyapunov LMI design for ``A_i − K_i C_j`` (cvxpy imported lazily)."""
+    from tsfault.design.observer_gains import design_observer_gains
+
+    return design_observer_gains(A, C, name=label, **dict(options))
+
+
+def check_text(A, C, gains, result) -> str:
+    """The design's certificate, or for given gains their numpy check."""
+    from tsfault.design.format import format_design
+    from tsfault.design.observer_gains import DesignResult, check_gains
+
+    if isinstance(result, DesignResult):
+        return format_design(result)
+    return check_gains(A, C, gains).summary()
 
 
 def emit_ts_observer(w: CodeWriter, dims: Dims, model: TSModel, gains, *, with_fault: bool):
@@ -120,9 +150,27 @@ class TSLuenbergerObserver(Estimator):
     premise_source: PremiseSource = "state"
     name: str = "luenberger"
     tunables = ("gains",)
+    kind = "luenberger"
+    description = "T–S Luenberger observer (no fault estimate)"
+    design_options = LMI_DESIGN_OPTIONS
 
     def __post_init__(self) -> None:
         init_observer(self)
+
+    @classmethod
+    def design(cls, plant, model, params, options, *, label: str = "") -> Design:
+        res = lmi_gains(model.A, model.C, options, f"{label}: A_i - K_i C_j")
+        return Design(res.gains, {}, res)
+
+    @classmethod
+    def build(cls, plant, model, gains, *, name: str, premise_source: str, **params):
+        return cls(model, gains, premise_source=premise_source, name=name, **params)
+
+    def certificate(self, result=None) -> str:
+        text = check_text(self.model.A, self.model.C, self.gains, result)
+        if result is not None:
+            return text.replace("(56)", "A_i - K_i C_j")
+        return "given gains: check of A_i - K_i C_j (the matrices of (22), ν = 0)\n" + text
 
     def emit_dynamics(self, w: CodeWriter, dims: Dims) -> None:
         emit_ts_observer(w, dims, self.model, self.gains, with_fault=False)

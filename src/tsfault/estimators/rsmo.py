@@ -23,13 +23,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Literal
 
 import numba
 import numpy as np
 
-from tsfault.errors import InvalidValueError, ShapeError
-from tsfault.estimators.base import Dims, Estimator, Names
+from tsfault.errors import InvalidValueError, ShapeError, TsfaultError
+from tsfault.estimators.base import Design, Dims, Estimator, Names, Param
 from tsfault.estimators.derivative import FilterDerivative
 from tsfault.estimators.luenberger import PremiseSource, init_observer, positive
 from tsfault.estimators.reconstruction import NonlinearReconstruction
@@ -147,6 +148,84 @@ class SlidingModeObserver(Estimator):
     premise_source: PremiseSource = "state"
     name: str = "s1"
     tunables = ("gains", "sliding", "rho", "eta", "beta", "tau", "boundary_layer")
+    kind = "s1"
+    description = "strategy 1, sliding-mode observer (20)-(24) + nonlinear inverse"
+    #: Configuration defaults: the working variant "s1" of the built-in cases (β = 0.5, one
+    #: blended observer), not the published β = 10 and local observers, which diverge
+    #: (docs/paper-notes.md).
+    parameters = MappingProxyType(
+        {
+            "tau": Param("number", 0.005, positive=True, help="filter (45) time constant, s"),
+            "F": Param("array", help="sliding matrices (rules, q, outputs) or (q, outputs)"),
+            "rho": Param("array", 5.0),
+            "eta": Param("number", 0.1, minimum=0.0, below=1.0),
+            "beta": Param("number", 0.5, positive=True),
+            "combination": Param("choice", "blended", choices=("local", "blended")),
+            "boundary_layer": Param("number", 0.0, minimum=0.0),
+        }
+    )
+    design_options = MappingProxyType(
+        {
+            "alpha": Param("number", 0.5, minimum=0.0),
+            "margin": Param("number", 1e-3, positive=True),
+            "max_gain_norm": Param("number", positive=True),
+            "method": Param("choice", "relaxed", choices=("relaxed", "theorem1")),
+            "sliding_rate": Param("number", positive=True),
+        }
+    )
+
+    @classmethod
+    def applies_to(cls, plant, model) -> str | None:
+        try:
+            rank_CB(model, require=True)
+        except TsfaultError as exc:
+            return str(exc)
+        return None
+
+    @classmethod
+    def design(cls, plant, model, params, options, *, label: str = "") -> Design:
+        """:func:`~tsfault.design.smo_gains.design_relaxed` (a stated deviation from Theorem 1,
+        ``F_i = (C_i B_i)^+`` unless F is given) or ``design_theorem1``."""
+        from tsfault.design.smo_gains import design_relaxed, design_theorem1
+
+        d = dict(options)
+        if d.pop("method", "relaxed") == "relaxed":
+            d.pop("sliding_rate", None)
+            res = design_relaxed(model, F=params.get("F"), **d)
+        else:
+            d.pop("max_gain_norm", None)
+            res = design_theorem1(model, F=params.get("F"), **d)
+        return Design(res.gains, {"F": res.F}, res)
+
+    @classmethod
+    def build(cls, plant, model, gains, *, name: str, premise_source: str, **params):
+        if params.get("F") is None:
+            raise InvalidValueError(
+                "gives gains but no sliding matrices F (rules, q, outputs); give F, or use "
+                "design = {alpha = ...} (which takes F_i = (C_i B_i)^+)"
+            )
+        rho = np.asarray(params.pop("rho", 5.0), dtype=float)
+        return cls(plant, model, gains, params.pop("F"), rho=float(rho) if rho.ndim == 0 else rho,
+                   premise_source=premise_source, name=name, **params)  # fmt: skip
+
+    def certificate(self, result=None) -> str:
+        from tsfault.design.smo_gains import check_theorem1
+
+        lines = []
+        if result is not None:
+            if hasattr(result, "deviation"):
+                lines.append(f"relaxed design: {result.message}")
+                lines.append(
+                    "  a deviation from Theorem 1: λ_max(A_i^s) <= 0 (29) is not required "
+                    f"(it {'holds' if result.theorem1_holds else 'fails; see the check below'})"
+                )
+            else:
+                lines.append(f"Theorem 1 design: {result.message}")
+        lines.append(
+            "Theorem 1 check of the K_i, F_i used (sliding-mode observer (20)-(24)):\n"
+            + check_theorem1(self.model, self.gains, self.sliding).summary()
+        )
+        return "\n".join(lines)
 
     def __post_init__(self) -> None:
         m = self.model
@@ -154,14 +233,19 @@ class SlidingModeObserver(Estimator):
         rank_CB(m, require=True)
         init_observer(self, with_tau=True)
         F = np.asarray(self.sliding, dtype=float)
-        if F.ndim <= 1 and p == 1:
+        if F.ndim <= 1 and p == 1 and F.size in (1, L):
             F = np.broadcast_to(F.reshape(-1), (L,)).reshape(L, 1, 1)
+        elif F.ndim == 2:  # one (q, p) matrix for every rule
+            F = np.repeat(F[None], L, axis=0)
         if F.ndim != 3 or F.shape[0] != L or F.shape[2] != p:
             raise ShapeError(f"sliding matrices F have shape {F.shape}; expected ({L}, q, {p})")
         F = np.ascontiguousarray(F)
         F.setflags(write=False)
         object.__setattr__(self, "sliding", F)
-        rho = np.broadcast_to(np.asarray(self.rho, dtype=float).reshape(-1), (L,)).copy()
+        rho = np.asarray(self.rho, dtype=float).reshape(-1)
+        if rho.size not in (1, L):
+            raise ShapeError(f"rho has {rho.size} entries; expected 1 or {L} (one per rule)")
+        rho = np.broadcast_to(rho, (L,)).copy()
         if not np.all(np.isfinite(rho)) or np.any(rho < 0):
             raise InvalidValueError(f"rho = {self.rho!r}; expected finite values >= 0")
         rho.setflags(write=False)

@@ -1,0 +1,65 @@
+"""The one registry of estimator kinds: the configuration reader, the built-in cases, the CLI
+and the reports all look estimators up here by their ``kind``.
+
+Adding an estimator: write its module (a frozen dataclass deriving from
+:class:`~tsfault.estimators.base.Estimator`, see that module's recipe), its test, and one line
+in :data:`_BUILTIN` below.
+"""
+
+from __future__ import annotations
+
+import difflib
+
+from tsfault.errors import InvalidValueError
+from tsfault.estimators.base import Estimator
+from tsfault.estimators.inverse_observer import NonlinearInverseObserver, TSInverseObserver
+from tsfault.estimators.luenberger import TSLuenbergerObserver
+from tsfault.estimators.rsmo import SlidingModeObserver
+
+_BUILTIN: tuple[type[Estimator], ...] = (
+    TSLuenbergerObserver,
+    NonlinearInverseObserver,
+    TSInverseObserver,
+    SlidingModeObserver,
+)
+
+_REGISTRY: dict[str, type[Estimator]] = {}
+
+
+def register(cls: type[Estimator]) -> type[Estimator]:
+    """Register an estimator class under its ``kind`` (usable as a class decorator)."""
+    if not (isinstance(cls, type) and issubclass(cls, Estimator)):
+        raise TypeError(f"{cls!r} is not an Estimator subclass")
+    kind = getattr(cls, "kind", None)
+    if not isinstance(kind, str) or not kind:
+        raise TypeError(f"{cls.__name__} has no 'kind'")
+    have = _REGISTRY.get(kind)
+    if have is not None and have is not cls:
+        raise ValueError(f"estimator kind {kind!r} registered twice ({have.__name__})")
+    _REGISTRY[kind] = cls
+    return cls
+
+
+for _cls in _BUILTIN:
+    register(_cls)
+
+
+def kinds() -> tuple[str, ...]:
+    """The registered kinds, in registration order."""
+    return tuple(_REGISTRY)
+
+
+def get(kind: str) -> type[Estimator]:
+    """The class of ``kind``; InvalidValueError with a did-you-mean otherwise."""
+    cls = _REGISTRY.get(kind)
+    if cls is None:
+        close = difflib.get_close_matches(str(kind), list(_REGISTRY), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise InvalidValueError(
+            f"unknown estimator kind {kind!r}{hint}; known: {', '.join(_REGISTRY)}"
+        )
+    return cls
+
+
+def description(kind: str) -> str:
+    return get(kind).description
