@@ -23,6 +23,7 @@ from tsfault.design.format import format_design
 from tsfault.design.observer_gains import DesignResult, check_gains, design_observer_gains
 from tsfault.design.smo_gains import check_theorem1, design_theorem1
 from tsfault.errors import DesignError, NotApplicableError, UnknownCaseError
+from tsfault.estimators import registry
 from tsfault.estimators.inverse_observer import NonlinearInverseObserver, TSInverseObserver
 from tsfault.estimators.luenberger import TSLuenbergerObserver
 from tsfault.estimators.rsmo import SlidingModeObserver
@@ -242,9 +243,7 @@ S1_VARIANTS = {
 }
 
 _KIND_TEXT = {
-    "luenberger": "T–S Luenberger observer (no fault estimate)",
-    "s2": "strategy 2, nonlinear form (Remark 4)",
-    "s2-ts": "strategy 2, T–S form (52)-(53)",
+    **{k: registry.description(k) for k in ("luenberger", "s2", "s2-ts")},
     "s1-paper": "strategy 1 as published (RSMO (20)-(24), (34), β = 10)",
     "s1": "strategy 1, working variant (β = 0.5, blended observer)",
 }

@@ -16,17 +16,24 @@ Rules of this module: the solver is named (``cvxpy.CLARABEL``); every ``>> 0`` i
 explicitly symmetrised expression; only the status ``"optimal"`` is accepted
 (``"optimal_inaccurate"`` is rejected); a solution is only used after its blocks were rebuilt
 in numpy from the numeric values and their eigenvalues checked.
+
+cvxpy (about a second to import) is imported only when an LMI is built or solved, so that
+importing :mod:`tsfault.design`, checking certificates and loading certified designs from the
+disk cache (:mod:`tsfault.design.cache`) do not load it.
 """
 
 from __future__ import annotations
 
 import math
 import warnings
+from typing import TYPE_CHECKING
 
-import cvxpy as cp
 import numpy as np
 
 from tsfault.errors import DesignError, InvalidValueError, ShapeError
+
+if TYPE_CHECKING:
+    import cvxpy as cp
 
 __all__ = [
     "SOLVER",
@@ -178,6 +185,8 @@ def solve(problem: cp.Problem, what: str) -> str:
     during the solve (e.g. "Solution may be inaccurate") are captured and quoted in the error;
     they never escape (the status decides).
     """
+    import cvxpy as cp
+
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
