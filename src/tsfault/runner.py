@@ -14,22 +14,36 @@ from tsfault.cases import CaseSetup
 from tsfault.errors import InvalidValueError
 from tsfault.io import read_trajectory, write_json, write_trajectory
 from tsfault.metrics import summarise
+from tsfault.sim.batch import Batch
 from tsfault.sim.estimate import estimate_from_data
 from tsfault.sim.result import SimulationResult
 from tsfault.sim.simulate import simulate
 
 
 def run_setup(
-    setup: CaseSetup, *, case: str, extra: dict[str, Any] | None = None
+    setup: CaseSetup,
+    *,
+    case: str,
+    extra: dict[str, Any] | None = None,
+    batch: Batch | None = None,
 ) -> tuple[SimulationResult, dict[str, Any]]:
-    """Simulate ``setup`` and return ``(result, metrics)`` (the ``metrics.json`` record)."""
-    result = simulate(
-        setup.plant,
-        setup.scenario,
-        estimator=setup.estimator,
-        controller=setup.controller,
-        xhat0=setup.xhat0,
-    )
+    """Simulate ``setup`` and return ``(result, metrics)`` (the ``metrics.json`` record).
+
+    ``batch``: a :class:`~tsfault.sim.batch.Batch` built for ``setup``'s estimator and
+    controller, whose compiled kernel runs ``setup`` (same numbers, no specialising again).
+    """
+    if batch is None:
+        result = simulate(
+            setup.plant,
+            setup.scenario,
+            estimator=setup.estimator,
+            controller=setup.controller,
+            xhat0=setup.xhat0,
+        )
+    else:
+        if setup.estimator is not batch.estimator or setup.controller is not batch.controller:
+            raise ValueError("run_setup: the batch was built for another estimator or controller")
+        result = batch.simulate(setup.scenario, plant=setup.plant, xhat0=setup.xhat0)
     metrics = summarise(
         result,
         case=case,
@@ -100,36 +114,64 @@ def parallel_map(
     *,
     jobs: int = 1,
     progress: Callable[[Iterable], Iterable] | None = None,
+    chunk: int = 1,
 ) -> list:
     """``[fn(item) for item in items]``, in order, with ``jobs`` forked worker processes.
 
     The first item runs in this process, so the compiled kernel is compiled (or loaded) once
     and inherited by the forked workers; where ``fork`` is unavailable everything runs here.
+    ``fn`` and ``items`` reach the workers by the fork itself (they are not pickled, so ``fn``
+    may hold compiled kernels); only results travel back. Each task is ``chunk`` consecutive
+    items (many short runs per task instead of one message per run).
     ``progress`` wraps an iterable (a progress bar) and is advanced once per finished item.
     """
     if not (isinstance(jobs, int) and jobs >= 1):
         raise InvalidValueError(f"jobs = {jobs!r}; expected an integer >= 1")
+    if not (isinstance(chunk, int) and chunk >= 1):
+        raise InvalidValueError(f"chunk = {chunk!r}; expected an integer >= 1")
     items = list(items)
     results: list = [None] * len(items)
     ticks = iter(progress(range(len(items)))) if progress else None
 
-    def tick() -> None:
+    def tick(k: int = 1) -> None:
         if ticks is not None:
-            next(ticks, None)
+            for _ in range(k):
+                next(ticks, None)
 
     if not items:
         return results
     results[0] = fn(items[0])
     tick()
-    rest = range(1, len(items))
-    if jobs > 1 and len(rest) > 1 and "fork" in mp.get_all_start_methods():
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("fork")) as pool:
-            futures = {pool.submit(fn, items[i]): i for i in rest}
+    n = len(items)
+    if jobs > 1 and n > 2 and "fork" in mp.get_all_start_methods():
+        spans = [(lo, min(lo + chunk, n)) for lo in range(1, n, chunk)]
+        with ProcessPoolExecutor(
+            max_workers=min(jobs, len(spans)),
+            mp_context=mp.get_context("fork"),
+            initializer=_set_task,
+            initargs=(fn, items),
+        ) as pool:
+            futures = {pool.submit(_run_span, lo, hi): (lo, hi) for lo, hi in spans}
             for fut in as_completed(futures):
-                results[futures[fut]] = fut.result()
-                tick()
+                lo, hi = futures[fut]
+                results[lo:hi] = fut.result()
+                tick(hi - lo)
     else:
-        for i in rest:
+        for i in range(1, n):
             results[i] = fn(items[i])
             tick()
     return results
+
+
+#: In a worker: the ``(fn, items)`` of its pool, set once by the pool's initializer.
+_TASK: tuple[Callable, list] | None = None
+
+
+def _set_task(fn: Callable, items: list) -> None:
+    global _TASK
+    _TASK = (fn, items)
+
+
+def _run_span(lo: int, hi: int) -> list:
+    fn, items = _TASK
+    return [fn(items[i]) for i in range(lo, hi)]

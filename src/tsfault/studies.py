@@ -8,15 +8,17 @@ closely but amplifies noise, see (45)).
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
-from tsfault.cases import build_case
+from tsfault.cases import CaseSetup, build_case
 from tsfault.errors import InvalidValueError
 from tsfault.runner import parallel_map, run_setup
+from tsfault.sim.batch import Batch
 
 
 def noise_tau_grid(
@@ -111,20 +113,39 @@ def monte_carlo(
         (int(s), tuple(float(v) for v in o), d)
         for s, o, d in zip(seeds, offsets, draws, strict=True)
     ]
-    run = functools.partial(_mc_run, case=case, noise_power=noise_power, t_final=t_final)
-    return parallel_map(run, items, jobs=jobs, progress=progress)
+    # one kernel for the study: specialised and loaded here, inherited by the forked workers;
+    # a run only builds its arrays (x0, noise tables, plant parameters)
+    batch = Batch(
+        probe.plant, probe.scenario, estimator=probe.estimator, controller=probe.controller,
+        xhat0=probe.xhat0,
+    )  # fmt: skip
+    if probe.scenario.method != "radau":
+        batch.warm()
+    run = functools.partial(_mc_run, probe=probe, case=case, batch=batch)
+    chunk = max(1, math.ceil((runs - 1) / (4 * jobs)))  # a few tasks per worker
+    return parallel_map(run, items, jobs=jobs, progress=progress, chunk=chunk)
 
 
-def _mc_run(item, *, case: str, noise_power: float | None, t_final: float | None) -> dict[str, Any]:
-    seed, offset, params = item
-    setup = build_case(case, noise_power=noise_power, seed=seed, t_final=t_final)
+def mc_setup(probe: CaseSetup, seed: int, offset: Sequence[float], params: dict[str, float]):
+    """The setup of one Monte Carlo run: ``probe`` (the case built for the study) with the run's
+    noise seed, initial-state offset and plant parameters (the estimator keeps its nominal
+    model). ``build_case(case, seed=seed, ...)`` with the same changes gives the same setup."""
+    scenario = replace(probe.scenario, seed=seed)
     if any(offset):
-        x0 = tuple(a + b for a, b in zip(setup.scenario.x0, offset, strict=True))
-        setup = replace(setup, scenario=replace(setup.scenario, x0=x0))
+        x0 = tuple(a + b for a, b in zip(scenario.x0, offset, strict=True))
+        scenario = replace(scenario, x0=x0)
+    setup = replace(probe, scenario=scenario)
     if params:  # the plant changes; the estimator keeps its nominal model
         plant = replace(setup.plant, params={**setup.plant.params, **params})
         setup = replace(setup, plant=plant)
-    return run_setup(setup, case=case, extra={"x0_offset": list(offset), "params": params})[1]
+    return setup
+
+
+def _mc_run(item, *, probe: CaseSetup, case: str, batch: Batch) -> dict[str, Any]:
+    seed, offset, params = item
+    setup = mc_setup(probe, seed, offset, params)
+    extra = {"x0_offset": list(offset), "params": params}
+    return run_setup(setup, case=case, extra=extra, batch=batch)[1]
 
 
 def mc_statistics(rows: list[dict[str, Any]]) -> dict[str, Any]:

@@ -19,15 +19,19 @@ invariant zeros of ``(A_i, B_i, C_i)`` (the zero dynamics): an unstable one (a n
 phase plant) makes (56) impossible to stabilise, contrary to Remark 5.
 
 :func:`check_gains` evaluates given gains (e.g. the paper's ``L_i`` of Example 2).
+
+A certified design is stored on disk (:mod:`tsfault.design.cache`); a later call with the same
+inputs loads ``P``, ``K_i`` and ``κ`` and runs on them the numpy re-check a fresh solution
+gets, solving afresh if it fails. cvxpy is imported only when an LMI is solved.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cvxpy as cp
 import numpy as np
 
+from tsfault.design import cache as design_cache
 from tsfault.design.lmi import (
     SOLVER,
     as_stacks,
@@ -101,6 +105,11 @@ class DesignResult:
         ``"CLARABEL"`` and ``"optimal"``.
     message : str
         One-line summary.
+    cached : bool
+        ``True`` if ``P``, ``K_i`` and ``κ`` were loaded from the design cache
+        (:mod:`tsfault.design.cache`) instead of solved in this call; they passed the same
+        numpy re-check as a fresh solution and are bit-identical to the solve that stored
+        them (whose solver and status the fields above give).
     """
 
     status: str
@@ -117,6 +126,7 @@ class DesignResult:
     solver: str
     solver_status: str
     message: str
+    cached: bool = False
 
     @property
     def max_real_part(self) -> float:
@@ -150,6 +160,10 @@ def _pbh_gate(a: np.ndarray, c: np.ndarray, alpha: float, tol: float, name: str)
         raise DesignError(f"{name}: observer design for (56) impossible: Ā_{i + 1} has {what}")
 
 
+#: Kind of design in the cache (:mod:`tsfault.design.cache`).
+_CACHE_KIND = "observer56"
+
+
 def design_observer_gains(
     A_bar,
     C,
@@ -160,6 +174,7 @@ def design_observer_gains(
     cond_weight: float = 1e-3,
     pbh_tol: float = 1e-6,
     name: str = "observer design",
+    cache: bool = True,
 ) -> DesignResult:
     """Gains ``K_i`` making (56) quadratically stable with decay rate ``alpha``.
 
@@ -171,6 +186,11 @@ def design_observer_gains(
     ``||x~(t)|| <= sqrt(cond P) e^(-alpha t) ||x~(0)||``). Without it the infimum of ``κ`` is
     approached only as ``P`` becomes unbounded (e.g. Example 1, whose zero at -1.89 cannot be
     moved) and Clarabel ends with ``optimal_inaccurate``.
+
+    With ``cache`` (and unless ``TSFAULT_DESIGN_CACHE=0``) a design certified before with the
+    same inputs and options is loaded from disk (:mod:`tsfault.design.cache`) and re-checked in
+    numpy exactly as a fresh solution is; if that check fails it is solved again. A new
+    certified design is stored.
 
     Raises
     ------
@@ -189,6 +209,70 @@ def design_observer_gains(
     L, p, n = c.shape
     _pbh_gate(a, c, alpha, pbh_tol, name)
 
+    inputs = {"A_bar": a, "C": c}
+    options = {
+        "alpha": alpha,
+        "margin": margin,
+        "max_gain_norm": max_gain_norm,
+        "cond_weight": cond_weight,
+        "pbh_tol": pbh_tol,
+    }
+    use_cache = bool(cache) and design_cache.enabled()
+    if use_cache:
+        stored = design_cache.load(_CACHE_KIND, inputs, options)
+        if stored is not None:
+            result = _from_cache(stored, a, c, alpha, name)
+            if result is not None:
+                return result
+
+    Pn, K, kappa, status = _solve_design(a, c, alpha, margin, max_gain_norm, cond_weight, name)
+    result = _certify(Pn, K, kappa, a, c, alpha, name, status)
+    if use_cache:
+        design_cache.store(
+            _CACHE_KIND,
+            inputs,
+            options,
+            {"P": Pn, "K": K},
+            {"kappa": kappa, "solver": SOLVER, "solver_status": status},
+        )
+    return result
+
+
+def _from_cache(stored, a: np.ndarray, c: np.ndarray, alpha: float, name: str):
+    """The stored design, re-checked as a fresh one; ``None`` if it does not pass."""
+    arrays, scalars = stored
+    L, p, n = c.shape
+    Pn, K = arrays.get("P"), arrays.get("K")
+    kappa = scalars.get("kappa")
+    if (
+        Pn is None
+        or K is None
+        or Pn.shape != (n, n)
+        or K.shape != (L, n, p)
+        or not isinstance(kappa, float)
+        or scalars.get("solver") != SOLVER
+        or scalars.get("solver_status") != "optimal"
+    ):
+        return None
+    try:
+        return _certify(Pn, K, kappa, a, c, alpha, name, "optimal", cached=True)
+    except DesignError:
+        return None
+
+
+def _solve_design(
+    a: np.ndarray,
+    c: np.ndarray,
+    alpha: float,
+    margin: float,
+    max_gain_norm: float | None,
+    cond_weight: float,
+    name: str,
+) -> tuple[np.ndarray, np.ndarray, float, str]:
+    """The LMI of :func:`design_observer_gains` solved by Clarabel: ``(P, K, κ, status)``."""
+    import cvxpy as cp
+
+    L, p, n = c.shape
     P = cp.Variable((n, n), symmetric=True)
     Y = [cp.Variable((n, p)) for _ in range(L)]
     kappa = cp.Variable(nonneg=True)
@@ -223,6 +307,23 @@ def design_observer_gains(
 
     Pn = 0.5 * (P.value + P.value.T)
     K = np.stack([np.linalg.solve(Pn, Yi.value) for Yi in Y])
+    return Pn, K, float(kappa.value), status
+
+
+def _certify(
+    Pn: np.ndarray,
+    K: np.ndarray,
+    kappa: float,
+    a: np.ndarray,
+    c: np.ndarray,
+    alpha: float,
+    name: str,
+    status: str,
+    *,
+    cached: bool = False,
+) -> DesignResult:
+    """The numpy re-check of a solution ``(P, K)`` and its report (fresh or from the cache)."""
+    L = c.shape[0]
     blocks = block_max_eigs(Pn, a, c, K, alpha)
     p_min = float(np.linalg.eigvalsh(Pn)[0])
     if not (np.all(np.isfinite(K)) and np.all(blocks < 0.0) and p_min > 0.0):
@@ -249,12 +350,13 @@ def design_observer_gains(
         P_min_eig=p_min,
         closed_loop_eigs=_freeze(eigs),
         gain_norms=_freeze(norms),
-        kappa=float(kappa.value),
+        kappa=kappa,
         P_cond=float(np.linalg.cond(Pn)),
         decay_of_P=certified_decay(Pn, a, c, K),
         solver=SOLVER,
         solver_status=status,
         message=msg,
+        cached=cached,
     )
 
 
@@ -266,6 +368,7 @@ def design_for_inverse(
     max_gain_norm: float | None = None,
     cond_weight: float = 1e-3,
     pbh_tol: float = 1e-6,
+    cache: bool = True,
 ) -> DesignResult:
     """:func:`design_observer_gains` on ``Ā_i``, ``C_i`` of a :class:`TSInverse` (or a model).
 
@@ -287,6 +390,7 @@ def design_for_inverse(
         cond_weight=cond_weight,
         pbh_tol=pbh_tol,
         name=f"observer design for (56) of {system.model_name}",
+        cache=cache,
     )
 
 
@@ -377,6 +481,8 @@ def check_gains(
 
     Raises :class:`DesignError` if Clarabel does not return ``"optimal"``.
     """
+    import cvxpy as cp
+
     a, c, k = as_stacks(A_bar, C, K)
     if k is None:  # pragma: no cover - K is a required argument
         raise InvalidValueError("K is required")
