@@ -5,17 +5,28 @@ the input and output interpolated linearly between the previous sample and the n
 known at ``t_k``, so the update is causal). Feeding a recording sample by sample gives the same
 estimates as :func:`tsfault.sim.estimate.estimate_from_data` on the whole recording.
 
+Each call is one call of the generated ``advance`` (:mod:`tsfault.sim.loop_template`) on
+buffers allocated once here: the state, the three-row tables of recorded samples (the new
+sample is copied into their last row) and the scratch vector. Per call, Python only checks the
+types and shapes of the samples (their finiteness is checked by ``advance``) and allocates the
+returned arrays.
+
 This is the one stateful object of the library: it holds the estimator's state between calls.
 """
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from tsfault.errors import InvalidValueError, ShapeError
 from tsfault.model.plant import NonlinearPlant
-from tsfault.sim.runtime import STATUS_OK
 from tsfault.sim.simulate import METHODS, Scenario, prepare
+
+#: Statuses of ``advance`` besides those of ``run`` (0 ok, 1 non-finite, 2 bound).
+_BAD_SAMPLE, _SHORT_WORK = 3, 4
+_ndarray = np.ndarray
 
 
 class OnlineEstimator:
@@ -35,7 +46,7 @@ class OnlineEstimator:
             raise InvalidValueError("OnlineEstimator needs an estimator")
         if method not in METHODS:
             raise InvalidValueError(f"method = {method!r}; expected one of {sorted(METHODS)}")
-        n = plant.n_states
+        n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
         model = getattr(estimator, "model", None)
         self._needs_x = (
             getattr(estimator, "premise_source", "estimate") == "state"
@@ -49,12 +60,40 @@ class OnlineEstimator:
         }
         self._plant, self._estimator, self._method = plant, estimator, method
         self.dt = float(dt)
+        kernel = self._prep["data-x"].kernel
+        states, record = kernel.states, kernel.record
+        n_s = states.size
+        # buffers shared with the compiled advance (bound into it below, written in place)
+        self._s = self._prep["data-x"].s0.copy()
+        self._tables = tuple(np.zeros((3, w)) for w in (m, p, n))  # [previous, current, new]
+        self._rows = tuple(table[2] for table in self._tables)
+        self._shapes = ((m,), (p,), (n,))
+        self._work = np.zeros(
+            max(prep.kernel.module.advance_work_size(n_s) for prep in self._prep.values())
+        )
+        self._advance = {}
+        for mode, prep in self._prep.items():
+            k = prep.kernel
+            if k.states != states or k.record != record:  # pragma: no cover - one layout
+                raise RuntimeError("the data modes' kernels have different layouts")
+            self._advance[mode] = functools.partial(
+                k.module.advance, self._s, *self._tables, self._work, self.dt,
+                METHODS[method], prep.bound, k.pf, k.pi,
+            )  # fmt: skip
+        self._n_out = n_s + record.size  # advance's out: [s | rec]
+        self._xd = states["xd"].offset
+        self._xs = slice(states["xs"].offset, states["xs"].stop)
+        self._muhat = slice(n_s + record["muhat"].offset, n_s + record["muhat"].stop)
+        probe = np.zeros((1, states["xs"].size))
+        self._identity = estimator.estimate(probe) is probe  # x̂ is the estimator's state
         self.reset()
 
     def reset(self) -> None:
         """Back to the initial estimate; the next :meth:`step` is sample 0."""
-        self._s = self._prep["data-x"].s0.copy()
-        self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._s[:] = self._prep["data-x"].s0
+        for table in self._tables:
+            table[:] = 0.0
+        self._work[:] = 0.0
         self._broken = False
         self.k = -1
 
@@ -66,37 +105,60 @@ class OnlineEstimator:
             raise InvalidValueError(f"{name} = {v.tolist()} has non-finite entries")
         return v
 
-    def step(self, u, y, x=None) -> tuple[np.ndarray, np.ndarray]:
-        """Advance to the next sample; returns ``(x̂ (n,), μ̂ (m,))`` at that sample."""
-        if self._broken:
-            raise InvalidValueError("the estimator diverged; call reset() before stepping again")
-        plant = self._plant
-        n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
-        u = self._vector("u", u, m)
-        y = self._vector("y", y, p)
+    def _load(self, u, y, x) -> bool:
+        """Copy the samples into the tables' new rows if they are arrays of the right shapes
+        (their finiteness is left to ``advance``); ``False``: they need :meth:`_load_checked`."""
+        su, sy, sx = self._shapes
+        if type(u) is not _ndarray or u.shape != su or type(y) is not _ndarray or y.shape != sy:
+            return False
+        ru, ry, rx = self._rows
+        if x is None:
+            if self._needs_x:
+                return False
+            rx[...] = 0.0
+        elif type(x) is not _ndarray or x.shape != sx:
+            return False
+        else:
+            rx[...] = x
+        ru[...] = u
+        ry[...] = y
+        return True
+
+    def _load_checked(self, u, y, x) -> None:
+        """Every check of the samples in order (the first failure raises), then as :meth:`_load`."""
+        m, p, n = (s[0] for s in self._shapes)
+        ru, ry, rx = self._rows
+        ru[...] = self._vector("u", u, m)
+        ry[...] = self._vector("y", y, p)
         if x is None and self._needs_x:
             raise InvalidValueError(
                 "the estimator takes its premise variables from the measured state; pass x= "
                 "(the measured states) or build it with premise_source='estimate'"
             )
-        prep = self._prep["data" if x is None else "data-x"]
-        x = np.zeros(n) if x is None else self._vector("x", x, n)
-        if self._last is None:  # sample 0: start the derivative estimator at rest on y_0
-            deriv = self._estimator.derivative
-            if deriv is not None:
-                self._s[prep.kernel.states["xd"].offset :] = deriv.initial_state(y)
-            U, Y, X, steps = u[None], y[None], x[None], 0
-        else:
-            lu, ly, lx = self._last
-            U, Y, X, steps = np.vstack([lu, u]), np.vstack([ly, y]), np.vstack([lx, x]), 1
-        sig = prep.signals.with_data(0.0, self.dt, U, Y, X)
-        S, R, status, _k, _i, s_last = prep.run(self._s, steps, signals=sig, stride=1)
-        if status != STATUS_OK:
+        rx[...] = 0.0 if x is None else self._vector("x", x, n)
+
+    def step(self, u, y, x=None) -> tuple[np.ndarray, np.ndarray]:
+        """Advance to the next sample; returns ``(x̂ (n,), μ̂ (m,))`` at that sample."""
+        if self._broken:
+            raise InvalidValueError("the estimator diverged; call reset() before stepping again")
+        start = self.k < 0
+        if start or not self._load(u, y, x):
+            self._load_checked(u, y, x)
+            if start:  # sample 0: start the derivative estimator at rest on y_0
+                deriv = self._estimator.derivative
+                if deriv is not None:
+                    self._s[self._xd :] = deriv.initial_state(self._rows[1].copy())
+        out = np.empty(self._n_out)
+        status = self._advance["data" if x is None else "data-x"](start, out)
+        if status:
+            if status == _BAD_SAMPLE:  # nothing changed; name the offending sample
+                self._load_checked(u, y, x)
+                raise InvalidValueError("a sample has non-finite entries")  # pragma: no cover
+            if status == _SHORT_WORK:  # pragma: no cover - sized from the same module
+                raise RuntimeError("OnlineEstimator: scratch vector too short for advance")
             self._broken = True
             raise InvalidValueError(f"the estimator diverged at sample {self.k + 1}")
-        self._s = s_last.copy()
-        self._last = (u, y, x)
         self.k += 1
-        k = prep.kernel
-        xhat = self._estimator.estimate(k.block(S[-1:], "xs"))[0]
-        return xhat, k.signal(R[-1:], "muhat")[0].copy()
+        xs = out[self._xs]
+        xhat = xs if self._identity else self._estimator.estimate(xs[None])[0]
+        return xhat, out[self._muhat]
