@@ -100,3 +100,20 @@ def test_online_estimator_refuses_bad_samples():
         online.step([0.0, 0.0], [1.0, 1.0])
     with pytest.raises(ShapeError, match=r"y has shape \(3,\); expected \(2,\)"):
         online.step([0.0, 0.0], [1.0, 1.0, 1.0], x=[1, 1, 0, 0])
+
+
+def test_a_recording_that_does_not_start_at_zero_gives_the_same_estimates():
+    from tsfault.cases import build_case
+    from tsfault.sim.estimate import estimate_from_data
+    from tsfault.sim.simulate import simulate
+
+    s = build_case("ex2-s2", t_final=0.5, method="euler")
+    r = simulate(s.plant, s.scenario, estimator=s.estimator, controller=s.controller,
+                 xhat0=s.xhat0)  # fmt: skip
+    a = estimate_from_data(s.plant, s.estimator, r.t, r.u, r.y, x=r.x, xhat0=s.xhat0,
+                           method="euler")  # fmt: skip
+    b = estimate_from_data(s.plant, s.estimator, r.t + 100.0, r.u, r.y, x=r.x,
+                           xhat0=s.xhat0, method="euler")  # fmt: skip
+    assert np.array_equal(a.xhat, b.xhat) and np.array_equal(a.muhat, b.muhat, equal_nan=True)
+    assert np.array_equal(b.t, r.t + 100.0)
+    assert np.allclose(a.xhat, r.xhat, rtol=0, atol=1e-9)  # a replay of the simulation

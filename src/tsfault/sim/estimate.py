@@ -102,7 +102,9 @@ def estimate_from_data(
     deriv = estimator.derivative
     if deriv is not None:  # at rest on the first recorded output
         s0[prep.kernel.states["xd"].offset :] = deriv.initial_state(Y[0])
-    data = (float(tt[0]), dt, U, Y, X if X is not None else np.zeros((1, n)))
+    # the loop's clock starts at 0 on the first sample: the tables are indexed from 0, and the
+    # result carries the recording's own times
+    data = (0.0, dt, U, Y, X if X is not None else np.zeros((1, n)))
     prep = replace(prep, s0=s0, signals=prep.signals.with_data(*data))
     t0 = time.perf_counter()
     S, R, status, k_fail, i_fail, s_last = prep.run(n_steps=n_t - 1, stride=1)
