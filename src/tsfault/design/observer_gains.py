@@ -206,7 +206,6 @@ def design_observer_gains(
     cond_weight = _positive("cond_weight", cond_weight)
     if max_gain_norm is not None:
         max_gain_norm = _positive("max_gain_norm", max_gain_norm)
-    L, p, n = c.shape
     _pbh_gate(a, c, alpha, pbh_tol, name)
 
     inputs = {"A_bar": a, "C": c}
