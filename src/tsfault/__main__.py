@@ -1,7 +1,5 @@
 """``python -m tsfault``."""
 
-import sys
+from tsfault.cli import entry
 
-from tsfault.cli import main
-
-sys.exit(main())
+entry()

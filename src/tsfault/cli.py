@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 from pathlib import Path
@@ -412,5 +413,14 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
 
+def entry() -> None:  # pragma: no cover - the console script
+    """``tsfault``: :func:`main`, then exit without a final sweep of the garbage collector over
+    the objects the run built (sympy and numba leave hundreds of thousands; the sweep would
+    cost a few tenths of a second of a short command)."""
+    code = main()
+    gc.freeze()
+    sys.exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()
