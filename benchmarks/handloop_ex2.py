@@ -22,7 +22,8 @@ Augmented state, in the kernel's order ``s = [x (4) | x̂ (4) | w_11, w_12, w_21
   ``t_on``; switch-on tested at the step start like the kernel.
 
 Explicit Euler, records every step (as the kernel does with stride 1) and stops on a
-non-finite state or one beyond the scenario's bound.
+non-finite state or one beyond the scenario's bound. :func:`_handloop_rk4` integrates the same
+equations (:func:`_rhs`) with classical RK4, the method of ``tsfault montecarlo ex2-s2``.
 
     python benchmarks/handloop_ex2.py
 """
@@ -250,6 +251,170 @@ def _handloop(n_steps, dt, s0, rob, cen, rng, K, ctl, flt, fpar, bound):
     return S, R, status, k_fail
 
 
+@numba.njit(cache=False, error_model="numpy", inline="always")
+def _rhs(t, t_step, s, ds, rec, mm, rob, cen, rng, K, ctl, flt, fpar):
+    """The right-hand side of :func:`_handloop` at stage time ``t`` of the step starting at
+    ``t_step``, as a function (for the RK4 stages): ``ds`` (12,) and ``rec`` (8,) from ``s``
+    (12,); ``mm`` (6,) scratch for the memberships. The same scalar equations as the Euler loop;
+    the faults are switched on at the step start and evaluated at ``t`` (like the kernel)."""
+    m1, m2, l1, l2, g = rob[0], rob[1], rob[2], rob[3], rob[4]
+    k1, k2, a_ref, w_ref = ctl[0], ctl[1], ctl[2], ctl[3]
+    tau = flt[0]
+    M11 = (m1 + m2) * l1 * l1
+    M22 = m2 * l2 * l2
+    mll = m2 * l1 * l2
+    G1c = (m1 + m2) * l1 * g
+    G2c = m2 * l2 * g
+    x1, x2, x3, x4 = s[0], s[1], s[2], s[3]
+    e1s, e2s, e3s, e4s = s[4], s[5], s[6], s[7]
+    w11, w12, w21, w22 = s[8], s[9], s[10], s[11]
+    y1 = x1
+    y2 = x2
+    for j in range(2):  # memberships on the measured x1, x2, clipped to the premise range
+        c0, c1, c2 = cen[j, 0], cen[j, 1], cen[j, 2]
+        z = min(max(x1 if j == 0 else x2, rng[j, 0]), rng[j, 1])
+        mm[3 * j] = 1.0 if z <= c0 else (0.0 if z >= c1 else (c1 - z) / (c1 - c0))
+        if z == c1:
+            mm[3 * j + 1] = 1.0
+        elif z <= c0 or z >= c2:
+            mm[3 * j + 1] = 0.0
+        elif z < c1:
+            mm[3 * j + 1] = (z - c0) / (c1 - c0)
+        else:
+            mm[3 * j + 1] = (c2 - z) / (c2 - c1)
+        mm[3 * j + 2] = 1.0 if z >= c2 else (0.0 if z <= c1 else (z - c1) / (c2 - c1))
+    total = 0.0
+    for a in range(3):
+        for b in range(3):
+            total += mm[a] * mm[3 + b]
+    K11 = K12 = K21 = K22 = K31 = K32 = K41 = K42 = 0.0
+    for a in range(3):
+        for b in range(3):
+            hi = mm[a] * mm[3 + b] / total
+            if hi > 0.0:
+                i = 3 * a + b
+                K11 += hi * K[i, 0, 0]
+                K12 += hi * K[i, 0, 1]
+                K21 += hi * K[i, 1, 0]
+                K22 += hi * K[i, 1, 1]
+                K31 += hi * K[i, 2, 0]
+                K32 += hi * K[i, 2, 1]
+                K41 += hi * K[i, 3, 0]
+                K42 += hi * K[i, 3, 1]
+    ce = math.cos(e1s - e2s)
+    se = math.sin(e1s - e2s)
+    Me12 = mll * ce
+    Cq1e = -mll * se * e4s * e4s
+    Cq2e = mll * se * e3s * e3s
+    Ge1 = -G1c * math.sin(e1s)
+    Ge2 = -G2c * math.sin(e2s)
+    qd = a_ref * math.sin(w_ref * t)
+    qd_d = a_ref * w_ref * math.cos(w_ref * t)
+    qd_dd = -a_ref * w_ref * w_ref * math.sin(w_ref * t)
+    er1 = e1s - qd
+    er2 = e2s - qd
+    ev1 = e3s - (qd_d - k1 * er1)
+    ev2 = e4s - (qd_d - k1 * er2)
+    r1 = qd_dd - k1 * (e3s - qd_d) - er1 - k2 * ev1
+    r2 = qd_dd - k1 * (e4s - qd_d) - er2 - k2 * ev2
+    u1 = M11 * r1 + Me12 * r2 + Cq1e + Ge1
+    u2 = Me12 * r1 + M22 * r2 + Cq2e + Ge2
+    mu1 = 0.0
+    mu2 = 0.0
+    if fpar[1] <= t_step + 1e-12 and t_step < fpar[2] - 1e-12:
+        mu1 = fpar[0] * math.sin(fpar[4] * (t - fpar[3]) + fpar[5])
+    if fpar[7] <= t_step + 1e-12 and t_step < fpar[8] - 1e-12:
+        mu2 = fpar[6] * (1.0 - math.exp(-fpar[10] * (t - fpar[9])))
+    d11 = (y1 - w11) / tau
+    d12 = (d11 - w12) / tau
+    d21 = (y2 - w21) / tau
+    d22 = (d21 - w22) / tau
+    v1 = M11 * d12 + Me12 * d22 + Cq1e + Ge1
+    v2 = Me12 * d12 + M22 * d22 + Cq2e + Ge2
+    muh1 = v1 - u1
+    muh2 = v2 - u2
+    rec[0] = u1
+    rec[1] = u2
+    rec[2] = y1
+    rec[3] = y2
+    rec[4] = mu1
+    rec[5] = mu2
+    rec[6] = muh1
+    rec[7] = muh2
+    vv1 = u1 + muh1
+    vv2 = u2 + muh2
+    dete = M11 * M22 - Me12 * Me12
+    b1 = vv1 - Cq1e - Ge1
+    b2 = vv2 - Cq2e - Ge2
+    in1 = e1s - y1
+    in2 = e2s - y2
+    ds[4] = e3s - (K11 * in1 + K12 * in2)
+    ds[5] = e4s - (K21 * in1 + K22 * in2)
+    ds[6] = (M22 * b1 - Me12 * b2) / dete - (K31 * in1 + K32 * in2)
+    ds[7] = (M11 * b2 - Me12 * b1) / dete - (K41 * in1 + K42 * in2)
+    c = math.cos(x1 - x2)
+    sn = math.sin(x1 - x2)
+    M12 = mll * c
+    det = M11 * M22 - M12 * M12
+    p1 = u1 + mu1 + mll * sn * x4 * x4 + G1c * math.sin(x1)
+    p2 = u2 + mu2 - mll * sn * x3 * x3 + G2c * math.sin(x2)
+    ds[0] = x3
+    ds[1] = x4
+    ds[2] = (M22 * p1 - M12 * p2) / det
+    ds[3] = (M11 * p2 - M12 * p1) / det
+    ds[8] = d11
+    ds[9] = d12
+    ds[10] = d21
+    ds[11] = d22
+
+
+@numba.njit(cache=False, error_model="numpy")
+def _handloop_rk4(n_steps, dt, s0, rob, cen, rng, K, ctl, flt, fpar, bound):
+    """:func:`_handloop` with classical RK4 (the kernel's stages and nodes): the same
+    ``(S, R, status, k_fail)``, ``R`` from the first stage of each step."""
+    S = np.full((n_steps + 1, 12), np.nan)
+    R = np.full((n_steps + 1, 8), np.nan)
+    s = s0.copy()
+    st = np.empty(12)
+    K1 = np.empty(12)
+    K2 = np.empty(12)
+    K3 = np.empty(12)
+    K4 = np.empty(12)
+    rec = np.empty(8)
+    scratch = np.empty(8)
+    mm = np.empty(6)
+    h = 0.5 * dt
+    status = 0
+    k_fail = -1
+    for k in range(n_steps + 1):
+        t = k * dt
+        _rhs(t, t, s, K1, rec, mm, rob, cen, rng, K, ctl, flt, fpar)
+        for q in range(12):
+            S[k, q] = s[q]
+        for q in range(8):
+            R[k, q] = rec[q]
+        if k == n_steps:
+            break
+        for q in range(12):
+            st[q] = s[q] + h * K1[q]
+        _rhs(t + h, t, st, K2, scratch, mm, rob, cen, rng, K, ctl, flt, fpar)
+        for q in range(12):
+            st[q] = s[q] + h * K2[q]
+        _rhs(t + h, t, st, K3, scratch, mm, rob, cen, rng, K, ctl, flt, fpar)
+        for q in range(12):
+            st[q] = s[q] + dt * K3[q]
+        _rhs(t + dt, t, st, K4, scratch, mm, rob, cen, rng, K, ctl, flt, fpar)
+        ok = True
+        for q in range(12):
+            s[q] += dt / 6.0 * (K1[q] + 2.0 * K2[q] + 2.0 * K3[q] + K4[q])
+            ok = ok and abs(s[q]) <= bound  # abs(nan) <= b is False
+        if not ok:
+            status = 1
+            k_fail = k + 1
+            break
+    return S, R, status, k_fail
+
+
 class HandResult(NamedTuple):
     """Rows at the step starts ``0 .. n_steps`` (all NaN after a failure)."""
 
@@ -340,16 +505,20 @@ def handloop_arguments(setup) -> tuple:
     return s0, rob, cen, rng, K, ctl, flt, fpar, float(sc.bound)
 
 
-def run_handwritten(setup, n_steps: int | None = None) -> HandResult:
-    """Run the hand loop on ``setup`` (ex2-s2) for ``n_steps`` Euler steps of ``scenario.dt``.
+def run_handwritten(setup, n_steps: int | None = None, *, method: str = "euler") -> HandResult:
+    """Run the hand loop on ``setup`` (ex2-s2) for ``n_steps`` steps of ``scenario.dt`` with
+    explicit Euler (``method="euler"``, the default) or classical RK4 (``"rk4"``).
 
     ``n_steps`` defaults to the scenario's. The first call in a process compiles the loop.
     """
+    loops = {"euler": _handloop, "rk4": _handloop_rk4}
+    if method not in loops:
+        raise ValueError(f"method = {method!r}; expected one of {sorted(loops)}")
     s0, rob, cen, rng, K, ctl, flt, fpar, bound = handloop_arguments(setup)
     n = setup.scenario.n_steps if n_steps is None else int(n_steps)
     dt = float(setup.scenario.dt)
     t0 = time.perf_counter()
-    S, R, status, k_fail = _handloop(n, dt, s0, rob, cen, rng, K, ctl, flt, fpar, bound)
+    S, R, status, k_fail = loops[method](n, dt, s0, rob, cen, rng, K, ctl, flt, fpar, bound)
     wall = time.perf_counter() - t0
     return HandResult(
         t=np.arange(n + 1) * dt,
