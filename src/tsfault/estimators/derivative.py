@@ -49,3 +49,16 @@ class FilterDerivative(DerivativeEstimator):
             for k in range(o):
                 w.line(f"{w.at(d, k + 1, j)} = ({w.at(d, k, j)} - {w.at(xd, j * o + k)}) / {tau}")
                 w.line(f"{w.at(dxd, j * o + k)} = {w.at(d, k + 1, j)}")
+
+
+class FilteredDerivatives:
+    """Mixin of the estimators whose fault reconstruction needs ``y^{(1..a)}``: the filter (45)
+    of the estimator's ``tau``, of the order ``a`` its ``inverse`` needs."""
+
+    @property
+    def order(self) -> int:
+        return self.inverse.order
+
+    @property
+    def derivative(self) -> FilterDerivative:
+        return FilterDerivative(self.tau, self.order)

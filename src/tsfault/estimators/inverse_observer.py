@@ -24,7 +24,7 @@ import numpy as np
 
 from tsfault.errors import TsfaultError
 from tsfault.estimators.base import Design, Dims, Estimator, Names, Param
-from tsfault.estimators.derivative import FilterDerivative
+from tsfault.estimators.derivative import FilteredDerivatives
 from tsfault.estimators.luenberger import (
     LMI_DESIGN_OPTIONS,
     PremiseSource,
@@ -67,7 +67,7 @@ def certificate_56(model: TSModel, gains, result, inverse: TSInverse | None = No
 
 
 @dataclass(frozen=True)
-class TSInverseObserver(Estimator):
+class TSInverseObserver(FilteredDerivatives, Estimator):
     """Strategy 2 in the T–S form (52)–(53); gains (L, n, p)."""
 
     model: TSModel
@@ -107,14 +107,6 @@ class TSInverseObserver(Estimator):
             object.__setattr__(self, "inverse", ts_inverse(self.model))
 
     @property
-    def order(self) -> int:
-        return self.inverse.order
-
-    @property
-    def derivative(self) -> FilterDerivative:
-        return FilterDerivative(self.tau, self.order)
-
-    @property
     def reconstruction(self) -> TSInverseReconstruction:
         return TSInverseReconstruction(self.inverse)
 
@@ -123,7 +115,7 @@ class TSInverseObserver(Estimator):
 
 
 @dataclass(frozen=True)
-class NonlinearInverseObserver(Estimator):
+class NonlinearInverseObserver(FilteredDerivatives, Estimator):
     """Strategy 2 in the nonlinear form of Remark 4.
 
     ``model`` supplies the weights ``h_i`` that blend the gains (L, n, p); ``plant`` supplies
@@ -159,14 +151,6 @@ class NonlinearInverseObserver(Estimator):
         init_observer(self, with_tau=True)
         if self.inverse is None:
             object.__setattr__(self, "inverse", nonlinear_inverse(self.plant))
-
-    @property
-    def order(self) -> int:
-        return self.inverse.order
-
-    @property
-    def derivative(self) -> FilterDerivative:
-        return FilterDerivative(self.tau, self.order)
 
     @property
     def reconstruction(self) -> NonlinearReconstruction:

@@ -31,7 +31,7 @@ import numpy as np
 
 from tsfault.errors import InvalidValueError, ShapeError, TsfaultError
 from tsfault.estimators.base import Design, Dims, Estimator, Names, Param
-from tsfault.estimators.derivative import FilterDerivative
+from tsfault.estimators.derivative import FilteredDerivatives
 from tsfault.estimators.luenberger import PremiseSource, init_observer, positive
 from tsfault.estimators.reconstruction import NonlinearReconstruction
 from tsfault.inverse.nonlinear import NonlinearInverse, nonlinear_inverse, rank_CB
@@ -126,7 +126,7 @@ def rsmo_rhs(
 
 
 @dataclass(frozen=True)
-class SlidingModeObserver(Estimator):
+class SlidingModeObserver(FilteredDerivatives, Estimator):
     """Strategy 1: RSMO (20)–(24), (34) with the nonlinear inverse (46).
 
     ``gains`` K_i (L, n, p); ``sliding`` F_i (L, q, p) (a scalar or a (L,) vector is taken as
@@ -267,10 +267,6 @@ class SlidingModeObserver(Estimator):
             object.__setattr__(self, "inverse", nonlinear_inverse(self.plant))
 
     @property
-    def order(self) -> int:
-        return self.inverse.order
-
-    @property
     def local(self) -> bool:
         return self.combination == "local"
 
@@ -279,10 +275,6 @@ class SlidingModeObserver(Estimator):
         """Estimator states: one local copy of the state per rule (local form), else n."""
         n = self.model.n_states
         return self.model.n_rules * n if self.local else n
-
-    @property
-    def derivative(self) -> FilterDerivative:
-        return FilterDerivative(self.tau, self.order)
 
     @property
     def reconstruction(self) -> NonlinearReconstruction:
