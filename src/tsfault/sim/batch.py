@@ -9,30 +9,22 @@ scenario's seed) and, when the plant's parameters change, the parameter vector `
 generating the changed plant's source again; the same structure loads the same module).
 
 Every run gives exactly the numbers :func:`~tsfault.sim.simulate.simulate` gives for the same
-arguments: the arrays are built as :func:`~tsfault.sim.simulate.prepare` builds them (the tests
-compare them field by field) and the results are packaged by the same functions.
+arguments: the arrays are built by the same :func:`~tsfault.sim.simulate.bind` and the results
+packaged by the same :func:`~tsfault.sim.simulate.run_prepared`.
 """
 
 from __future__ import annotations
 
-import time
-from dataclasses import replace
-
-import numpy as np
-
-from tsfault.errors import ShapeError
 from tsfault.model.plant import NonlinearPlant
 from tsfault.sim.result import SimulationResult
-from tsfault.sim.runtime import STATUS_OK
-from tsfault.sim.signals import as_profile, noise_table
 from tsfault.sim.simulate import (
     Prepared,
     Scenario,
-    Signals,
-    failure_message,
+    bind,
+    check_setup,
     model_of,
-    package,
     prepare,
+    run_prepared,
     simulate,
 )
 from tsfault.sim.specialise import specialise
@@ -78,41 +70,11 @@ class Batch:
         plant = self.plant if plant is None else plant
         xhat0 = self.xhat0 if xhat0 is None else xhat0
         est, ctrl = self.estimator, self.controller
-        n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
-        if len(scenario.x0) != n:
-            raise ShapeError(f"x0 has shape ({len(scenario.x0)},); expected ({n},)")
+        check_setup(plant, scenario, est, ctrl)
         kernel = self.kernel
         if plant is not self.plant:  # other parameter values: their pf (and maybe structure)
-            if est is not None:
-                est.check_applies(plant)
             kernel = specialise(plant, estimator=est, controller=ctrl, model=model_of(est, ctrl))
-        # as in prepare(): the same draws in the same order
-        fault = as_profile(scenario.fault, m)
-        rng = np.random.default_rng(scenario.seed)
-        W, dt_w = noise_table(scenario.process_noise, scenario.t_final, n, rng)
-        V, dt_v = noise_table(scenario.measurement_noise, scenario.t_final, p, rng)
-        parts = [np.asarray(scenario.x0)]
-        if est is not None:
-            parts.append(est.initial_state(plant, scenario.x0, xhat0))
-            if est.derivative is not None:
-                parts.append(est.derivative.initial_state(plant.output(scenario.x0)))
-        s0 = np.concatenate(parts)
-        if s0.shape[0] != kernel.states.size:
-            raise ShapeError(f"xhat0 gives {s0.shape[0]} states; expected {kernel.states.size}")
-        bound = np.full(s0.shape[0], float(scenario.bound))
-        switches = sorted(
-            {t for term in fault.terms for t in (term.t_on, term.t_off) if 0 < t < scenario.t_final}
-        )
-        return replace(
-            self.template,
-            plant=plant,
-            scenario=scenario,
-            kernel=kernel,
-            s0=s0,
-            bound=bound,
-            signals=Signals.make(fault, W, V, dt_w, dt_v),
-            switch_times=tuple(switches),
-        )
+        return bind(kernel, plant, scenario, estimator=est, controller=ctrl, xhat0=xhat0)
 
     def simulate(
         self, scenario: Scenario, *, plant: NonlinearPlant | None = None, xhat0=None
@@ -126,28 +88,4 @@ class Batch:
                 controller=self.controller,
                 xhat0=self.xhat0 if xhat0 is None else xhat0,
             )
-        prep = self.prepared(scenario, plant=plant, xhat0=xhat0)
-        t0 = time.perf_counter()
-        S, R, status, k_fail, i_fail, s_last = prep.run()
-        wall = time.perf_counter() - t0
-        # as in simulate()
-        t = np.arange(S.shape[0]) * scenario.dt * scenario.record_stride
-        keep = S.shape[0]
-        message, diverged_at, offending = "", None, None
-        if status != STATUS_OK:
-            keep = (k_fail - 1) // scenario.record_stride + 1
-            diverged_at = k_fail * scenario.dt
-            offending = prep.state_name(i_fail)
-            message = failure_message(prep, status, i_fail, s_last, diverged_at)
-        return package(
-            prep,
-            t[:keep],
-            S[:keep],
-            R[:keep],
-            status=status,
-            message=message,
-            diverged_at=diverged_at,
-            offending=offending,
-            wall=wall,
-            method=scenario.method,
-        )
+        return run_prepared(self.prepared(scenario, plant=plant, xhat0=xhat0))

@@ -159,31 +159,28 @@ def model_of(estimator, controller):
     return model
 
 
-def prepare(
-    plant: NonlinearPlant,
-    scenario: Scenario,
-    *,
-    estimator=None,
-    controller=None,
-    xhat0=None,
-    mode: str = "closed-loop",
-) -> Prepared:
-    """Validate, specialise and compile everything one run needs (see :func:`simulate`)."""
-    n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
-    if len(scenario.x0) != n:
-        raise ShapeError(f"x0 has shape ({len(scenario.x0)},); expected ({n},)")
+def check_setup(plant: NonlinearPlant, scenario: Scenario, estimator, controller) -> None:
+    """Refuse a setup whose parts do not fit together (sizes, types, applicability)."""
+    if len(scenario.x0) != plant.n_states:
+        raise ShapeError(f"x0 has shape ({len(scenario.x0)},); expected ({plant.n_states},)")
     if estimator is not None and not isinstance(estimator, Estimator):
         raise TypeError(f"unsupported estimator {type(estimator).__name__}")
     if controller is not None and not hasattr(controller, "emit"):
         raise TypeError(f"unsupported controller {type(controller).__name__}")
     if estimator is not None:
         estimator.check_applies(plant)
-    model = model_of(estimator, controller)
+
+
+def bind(
+    kernel: Kernel, plant: NonlinearPlant, scenario: Scenario, *, estimator, controller, xhat0
+) -> Prepared:
+    """The run-time arrays of ``scenario`` for a compiled ``kernel`` of the same setup: initial
+    augmented state, bound, fault and noise signals (drawn from the scenario's seed)."""
+    n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
     fault = as_profile(scenario.fault, m)
     rng = np.random.default_rng(scenario.seed)
     W, dt_w = noise_table(scenario.process_noise, scenario.t_final, n, rng)
     V, dt_v = noise_table(scenario.measurement_noise, scenario.t_final, p, rng)
-    kernel = specialise(plant, estimator=estimator, controller=controller, model=model, mode=mode)
     parts = [np.asarray(scenario.x0)]
     if estimator is not None:
         parts.append(estimator.initial_state(plant, scenario.x0, xhat0))
@@ -198,6 +195,22 @@ def prepare(
     )
     sig = Signals.make(fault, W, V, dt_w, dt_v)
     return Prepared(plant, scenario, estimator, controller, kernel, s0, bound, sig, tuple(switches))
+
+
+def prepare(
+    plant: NonlinearPlant,
+    scenario: Scenario,
+    *,
+    estimator=None,
+    controller=None,
+    xhat0=None,
+    mode: str = "closed-loop",
+) -> Prepared:
+    """Validate, specialise and compile everything one run needs (see :func:`simulate`)."""
+    check_setup(plant, scenario, estimator, controller)
+    model = model_of(estimator, controller)
+    kernel = specialise(plant, estimator=estimator, controller=controller, model=model, mode=mode)
+    return bind(kernel, plant, scenario, estimator=estimator, controller=controller, xhat0=xhat0)
 
 
 def simulate(
@@ -217,6 +230,12 @@ def simulate(
             plant, scenario, estimator=estimator, controller=controller, xhat0=xhat0, method="Radau"
         )
     prep = prepare(plant, scenario, estimator=estimator, controller=controller, xhat0=xhat0)
+    return run_prepared(prep)
+
+
+def run_prepared(prep: Prepared) -> SimulationResult:
+    """Run the compiled loop of ``prep`` and package the result (see :func:`simulate`)."""
+    scenario = prep.scenario
     t0 = time.perf_counter()
     S, R, status, k_fail, i_fail, s_last = prep.run()
     wall = time.perf_counter() - t0
