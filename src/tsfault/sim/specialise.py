@@ -24,6 +24,7 @@ sweep or a Monte Carlo reuses the compiled code.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 from types import ModuleType
 
@@ -69,6 +70,10 @@ class Kernel:
         return R[:, b.offset : b.stop]
 
 
+_RECENT: OrderedDict[tuple, tuple[tuple, Kernel]] = OrderedDict()
+_RECENT_SIZE = 32
+
+
 def specialise(
     plant: NonlinearPlant,
     *,
@@ -77,9 +82,28 @@ def specialise(
     model,
     mode: str = "closed-loop",
 ) -> Kernel:
-    """Generate, compile (or load from the cache) the kernel of one setup."""
+    """Generate, compile (or load from the cache) the kernel of one setup.
+
+    The parts are immutable values, so the kernel of the same objects (by identity) is reused
+    within a process without generating its source again (a small LRU memo that keeps them
+    alive, so an identity is never reused while it is a key).
+    """
     if mode not in MODES:
         raise ValueError(f"mode = {mode!r}; expected one of {MODES}")
+    parts = (plant, estimator, controller, model)
+    key = (*map(id, parts), mode)
+    hit = _RECENT.get(key)
+    if hit is not None and all(a is b for a, b in zip(hit[0], parts, strict=True)):
+        _RECENT.move_to_end(key)
+        return hit[1]
+    kernel = _specialise(plant, estimator, controller, model, mode)
+    _RECENT[key] = (parts, kernel)
+    while len(_RECENT) > _RECENT_SIZE:
+        _RECENT.popitem(last=False)
+    return kernel
+
+
+def _specialise(plant, estimator, controller, model, mode: str) -> Kernel:
     n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
     dims = Dims(n, m, p, model.n_rules if model is not None else 1)
     deriv = estimator.derivative if estimator is not None else None
@@ -214,7 +238,8 @@ def _module_source(w: CodeWriter, states: Layout, record: Layout, dims: Dims, mo
         f"# dims: n = {dims.n}, m = {dims.m}, p = {dims.p}, rules = {dims.L}; mode {mode}",
         "",
         "",
-        '@numba.njit(cache=True, error_model="numpy")',
+        "# inlined into the loops at numba's IR level: one call site per loop, no call overhead",
+        '@numba.njit(cache=True, error_model="numpy", inline="always")',
         "def rhs(t, t_step, s, ds, rec, pf, pi, wk, sig):",
         *[f"    {name} = sig.{name}" for name in SIGNALS[mode]],
         *w.body(),
