@@ -30,7 +30,10 @@ The contract
     ``x̂`` (n_t, n) from recorded states (n_t, n_states).
 ``derivative``, ``reconstruction``
     The derivative estimator of the measured outputs (for example the filter (45)) and the
-    fault reconstruction (``μ̂`` from ``x̂`` and the derivatives), or ``None``.
+    fault reconstruction (``μ̂`` from ``x̂`` and the derivatives), or ``None``; without a
+    reconstruction, ``emit_fault_estimate`` writes ``μ̂`` from the states (or leaves it NaN).
+``default(plant, model, scenario)``
+    The kind with its documented default tuning (for ``tsfault bench``).
 ``tunables``
     The fields a study may vary at run time (gains, τ, …): changing them with
     :func:`dataclasses.replace` changes only run-time arrays, so the compiled loop is reused.
@@ -203,9 +206,23 @@ class Estimator(ABC):
         w.line(f"for b in range({dims.n}):")
         w.line(f"    {w.at(Names.xe, 'b')} = {w.at(Names.xs, 'b')}")
 
+    def emit_fault_estimate(self, w: CodeWriter, dims: Dims) -> None:
+        """Write ``muhat`` from the states, for estimators that carry the fault estimate in
+        their state (PI observers, adaptive laws, Kalman filters). Called instead of a
+        :attr:`reconstruction`, before :meth:`emit_dynamics`; the default leaves ``μ̂`` NaN."""
+
     @abstractmethod
     def emit_dynamics(self, w: CodeWriter, dims: Dims) -> None:
         """Write ``dxs`` from ``xs``, ``xe``, ``y``, ``u``, ``h``, ``d``, ``muhat``."""
+
+    @classmethod
+    def default(cls, plant, model: TSModel, scenario):
+        """This kind with its documented default tuning for ``plant`` (a rule that does not
+        look at the fault trajectory), for benches; NotApplicableError with the reason if it
+        does not apply."""
+        from tsfault.errors import NotApplicableError
+
+        raise NotApplicableError(f"estimator kind {cls.kind!r} has no default tuning")
 
 
 class DerivativeEstimator(ABC):

@@ -201,6 +201,8 @@ def _emit_rhs(w: CodeWriter, plant, estimator, controller, model, dims: Dims, mo
             deriv.emit(w, dims)
         if estimator.reconstruction is not None:
             estimator.reconstruction.emit(w, dims)
+        else:
+            estimator.emit_fault_estimate(w, dims)
         estimator.emit_dynamics(w, dims)
     # 9. the plant
     if mode == "closed-loop":
