@@ -210,6 +210,7 @@ class Estimator(ABC):
         """Write ``muhat`` from the states, for estimators that carry the fault estimate in
         their state (PI observers, adaptive laws, Kalman filters). Called instead of a
         :attr:`reconstruction`, before :meth:`emit_dynamics`; the default leaves ``μ̂`` NaN."""
+        return None
 
     @abstractmethod
     def emit_dynamics(self, w: CodeWriter, dims: Dims) -> None:
