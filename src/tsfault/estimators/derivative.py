@@ -8,11 +8,15 @@ Further estimators (a robust exact differentiator, a high-gain observer) impleme
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 
-from tsfault.estimators.base import DerivativeEstimator, Dims, Names
+from tsfault.errors import InvalidValueError
+from tsfault.estimators.base import DerivativeEstimator, Dims, Names, Param
 from tsfault.model.codegen import CodeWriter
 
 
@@ -51,14 +55,44 @@ class FilterDerivative(DerivativeEstimator):
                 w.line(f"{w.at(dxd, j * o + k)} = {w.at(d, k + 1, j)}")
 
 
+#: The derivative estimators an inverse-based estimator can use, by the name of its
+#: ``derivative`` field / TOML key: ``kind -> factory(tau, order, params)``.
+DERIVATIVES: dict[str, Callable[[float, int, Mapping[str, float]], DerivativeEstimator]] = {
+    "filter": lambda tau, order, params: FilterDerivative(tau, order),
+}
+#: TOML keys of the derivative estimators (``derivative`` and each kind's parameters).
+DERIVATIVE_PARAMS = MappingProxyType(
+    {"derivative": Param("choice", "filter", choices=tuple(DERIVATIVES))}
+)
+
+
+def derivative_fields(params: dict[str, Any]) -> dict[str, Any]:
+    """Move the derivative-estimator keys of configuration ``params`` into the estimator
+    fields ``derivative_kind`` and ``derivative_params`` (in place; returns ``params``)."""
+    kind = params.pop("derivative", "filter")
+    extra = tuple(sorted((k, float(params.pop(k))) for k in list(params) if k in
+                         DERIVATIVE_PARAMS and k != "derivative"))  # fmt: skip
+    params["derivative_kind"] = kind
+    params["derivative_params"] = extra
+    return params
+
+
 class FilteredDerivatives:
-    """Mixin of the estimators whose fault reconstruction needs ``y^{(1..a)}``: the filter (45)
-    of the estimator's ``tau``, of the order ``a`` its ``inverse`` needs."""
+    """Mixin of the estimators whose fault reconstruction needs ``y^{(1..a)}``: the derivative
+    estimator ``derivative_kind`` (default the filter (45) of the estimator's ``tau``), of the
+    order ``a`` its ``inverse`` needs, with ``derivative_params``."""
+
+    def check_derivative(self) -> None:
+        if self.derivative_kind not in DERIVATIVES:
+            raise InvalidValueError(
+                f"derivative = {self.derivative_kind!r}; expected one of {sorted(DERIVATIVES)}"
+            )
 
     @property
     def order(self) -> int:
         return self.inverse.order
 
     @property
-    def derivative(self) -> FilterDerivative:
-        return FilterDerivative(self.tau, self.order)
+    def derivative(self) -> DerivativeEstimator:
+        factory = DERIVATIVES[self.derivative_kind]
+        return factory(self.tau, self.order, dict(self.derivative_params))

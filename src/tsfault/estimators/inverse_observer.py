@@ -24,11 +24,17 @@ import numpy as np
 
 from tsfault.errors import TsfaultError
 from tsfault.estimators.base import Design, Dims, Estimator, Names, Param
-from tsfault.estimators.derivative import FilteredDerivatives
+from tsfault.estimators.derivative import (
+    DERIVATIVE_PARAMS,
+    FilteredDerivatives,
+    derivative_fields,
+)
 from tsfault.estimators.luenberger import (
     LMI_DESIGN_OPTIONS,
     PremiseSource,
     check_text,
+    default_alpha,
+    default_design,
     emit_gain_injection,
     emit_ts_observer,
     init_observer,
@@ -42,7 +48,10 @@ from tsfault.model.plant import NonlinearPlant
 from tsfault.model.ts_model import TSModel
 
 TAU = MappingProxyType(
-    {"tau": Param("number", 0.005, positive=True, help="filter (45) time constant, s")}
+    {
+        "tau": Param("number", 0.005, positive=True, help="filter (45) time constant, s"),
+        **DERIVATIVE_PARAMS,
+    }
 )
 
 
@@ -50,6 +59,16 @@ def design_56(model: TSModel, options, label: str) -> Design:
     """LMI gains for (56), ``Ā_i − K_i C_j`` with ``Ā_i`` of the T–S inverse (50)-(51)."""
     res = lmi_gains(ts_inverse(model).A_bar, model.C, options, f"{label} (56)")
     return Design(res.gains, {}, res)
+
+
+def default_56(cls, plant, model):
+    """The default tuning of strategy 2: LMI gains for (56) by
+    :func:`~tsfault.estimators.luenberger.default_design` from the
+    :func:`~tsfault.estimators.luenberger.default_alpha` of ``(Ā_i, C_i)``, τ = 5 ms, the
+    filter (45), premises measured."""
+    alpha = default_alpha(ts_inverse(model).A_bar, model.C)
+    d = default_design(lambda o: design_56(model, o, "default"), alpha)
+    return cls.build(plant, model, d.gains, name=cls.kind, premise_source="state", tau=0.005)
 
 
 def certificate_56(model: TSModel, gains, result, inverse: TSInverse | None = None) -> str:
@@ -76,6 +95,8 @@ class TSInverseObserver(FilteredDerivatives, Estimator):
     inverse: TSInverse | None = None
     premise_source: PremiseSource = "state"
     name: str = "s2-ts"
+    derivative_kind: str = "filter"
+    derivative_params: tuple[tuple[str, float], ...] = ()
     tunables = ("gains", "tau")
     kind = "s2-ts"
     description = "strategy 2, T–S form (52)-(53)"
@@ -96,13 +117,19 @@ class TSInverseObserver(FilteredDerivatives, Estimator):
 
     @classmethod
     def build(cls, plant, model, gains, *, name: str, premise_source: str, **params):
+        derivative_fields(params)
         return cls(model, gains, premise_source=premise_source, name=name, **params)
 
     def certificate(self, result=None) -> str:
         return certificate_56(self.model, self.gains, result, self.inverse)
 
+    @classmethod
+    def default(cls, plant, model, scenario):
+        return default_56(cls, plant, model)
+
     def __post_init__(self) -> None:
         init_observer(self, with_tau=True)
+        self.check_derivative()
         if self.inverse is None:
             object.__setattr__(self, "inverse", ts_inverse(self.model))
 
@@ -129,6 +156,8 @@ class NonlinearInverseObserver(FilteredDerivatives, Estimator):
     inverse: NonlinearInverse | None = None
     premise_source: PremiseSource = "state"
     name: str = "s2"
+    derivative_kind: str = "filter"
+    derivative_params: tuple[tuple[str, float], ...] = ()
     tunables = ("gains", "tau")
     kind = "s2"
     description = "strategy 2, nonlinear form (Remark 4)"
@@ -141,14 +170,20 @@ class NonlinearInverseObserver(FilteredDerivatives, Estimator):
 
     @classmethod
     def build(cls, plant, model, gains, *, name: str, premise_source: str, **params):
+        derivative_fields(params)
         """Raises NotApplicableError (from the nonlinear inverse) if the plant has none."""
         return cls(plant, model, gains, premise_source=premise_source, name=name, **params)
 
     def certificate(self, result=None) -> str:
         return certificate_56(self.model, self.gains, result)
 
+    @classmethod
+    def default(cls, plant, model, scenario):
+        return default_56(cls, plant, model)
+
     def __post_init__(self) -> None:
         init_observer(self, with_tau=True)
+        self.check_derivative()
         if self.inverse is None:
             object.__setattr__(self, "inverse", nonlinear_inverse(self.plant))
 

@@ -77,6 +77,38 @@ def lmi_gains(A, C, options, label: str):
     return design_observer_gains(A, C, name=label, **dict(options))
 
 
+#: Default decay rate of the LMI designs (1/s), capped by :func:`default_alpha`.
+DEFAULT_ALPHA = 5.0
+
+
+def default_alpha(A, C, cap: float = DEFAULT_ALPHA) -> float:
+    """The default tuning rule of the LMI designs: decay rate ``cap``, but at most half the
+    decay of the slowest mode of any ``(A_i, C_i)`` that no gain moves (a plant zero, for (56)),
+    which a common-P design cannot beat. Looks at the model only, never at a fault."""
+    from tsfault.design.lmi import undetectable_modes
+
+    slow = [
+        -lam.real
+        for i in range(A.shape[0])
+        for lam, _s, _r in undetectable_modes(A[i], C[i], threshold=-np.inf)
+    ]
+    return min([cap, *(0.5 * v for v in slow if v > 0)])
+
+
+def default_design(design, alpha: float, tries: int = 6):
+    """``design({"alpha": a})`` at ``a = alpha``, halved after each infeasible design (the
+    default rule: the fastest common-P decay in ``alpha · 2^-k``); the last error otherwise."""
+    from tsfault.errors import DesignError
+
+    for k in range(tries):
+        try:
+            return design({"alpha": alpha / 2**k})
+        except DesignError:
+            if k == tries - 1:
+                raise
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
 def check_text(A, C, gains, result) -> str:
     """The design's certificate, or for given gains their numpy check."""
     from tsfault.design.format import format_design
@@ -165,6 +197,13 @@ class TSLuenbergerObserver(Estimator):
     @classmethod
     def build(cls, plant, model, gains, *, name: str, premise_source: str, **params):
         return cls(model, gains, premise_source=premise_source, name=name, **params)
+
+    @classmethod
+    def default(cls, plant, model, scenario):
+        """LMI gains for ``A_i − K_i C_j`` by :func:`default_design`; premises measured."""
+        d = default_design(lambda o: cls.design(plant, model, {}, o, label="default"),
+                           default_alpha(model.A, model.C))  # fmt: skip
+        return cls.build(plant, model, d.gains, name=cls.kind, premise_source="state")
 
     def certificate(self, result=None) -> str:
         text = check_text(self.model.A, self.model.C, self.gains, result)

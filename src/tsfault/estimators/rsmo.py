@@ -29,9 +29,12 @@ from typing import Literal
 import numba
 import numpy as np
 
-from tsfault.errors import InvalidValueError, ShapeError, TsfaultError
+from tsfault.errors import InvalidValueError, NotApplicableError, ShapeError, TsfaultError
 from tsfault.estimators.base import Design, Dims, Estimator, Names, Param
-from tsfault.estimators.derivative import FilteredDerivatives
+from tsfault.estimators.derivative import (
+    FilteredDerivatives,
+    derivative_fields,
+)
 from tsfault.estimators.luenberger import PremiseSource, init_observer, positive
 from tsfault.estimators.reconstruction import NonlinearReconstruction
 from tsfault.inverse.nonlinear import NonlinearInverse, nonlinear_inverse, rank_CB
@@ -147,6 +150,8 @@ class SlidingModeObserver(FilteredDerivatives, Estimator):
     inverse: NonlinearInverse | None = None
     premise_source: PremiseSource = "state"
     name: str = "s1"
+    derivative_kind: str = "filter"
+    derivative_params: tuple[tuple[str, float], ...] = ()
     tunables = ("gains", "sliding", "rho", "eta", "beta", "tau", "boundary_layer")
     kind = "s1"
     description = "strategy 1, sliding-mode observer (20)-(24) + nonlinear inverse"
@@ -199,6 +204,7 @@ class SlidingModeObserver(FilteredDerivatives, Estimator):
 
     @classmethod
     def build(cls, plant, model, gains, *, name: str, premise_source: str, **params):
+        derivative_fields(params)
         if params.get("F") is None:
             raise InvalidValueError(
                 "gives gains but no sliding matrices F (rules, q, outputs); give F, or use "
@@ -207,6 +213,18 @@ class SlidingModeObserver(FilteredDerivatives, Estimator):
         rho = np.asarray(params.pop("rho", 5.0), dtype=float)
         return cls(plant, model, gains, params.pop("F"), rho=float(rho) if rho.ndim == 0 else rho,
                    premise_source=premise_source, name=name, **params)  # fmt: skip
+
+    @classmethod
+    def default(cls, plant, model, scenario):
+        """The relaxed design (``F_i = (C_i B_i)^+``, α = 0.5) with the configuration defaults
+        (the working variant: β = 0.5, one blended observer, τ = 5 ms)."""
+        reason = cls.applies_to(plant, model)
+        if reason is not None:
+            raise NotApplicableError(reason)
+        params = {k: p.default for k, p in cls.parameters.items() if p.default is not None}
+        d = cls.design(plant, model, params, {"alpha": 0.5, "margin": 1e-3}, label="default")
+        params.update(d.params)
+        return cls.build(plant, model, d.gains, name=cls.kind, premise_source="state", **params)
 
     def certificate(self, result=None) -> str:
         from tsfault.design.smo_gains import check_theorem1
@@ -232,6 +250,7 @@ class SlidingModeObserver(FilteredDerivatives, Estimator):
         L, p = m.n_rules, m.n_outputs
         rank_CB(m, require=True)
         init_observer(self, with_tau=True)
+        self.check_derivative()
         F = np.asarray(self.sliding, dtype=float)
         if F.ndim <= 1 and p == 1 and F.size in (1, L):
             F = np.broadcast_to(F.reshape(-1), (L,)).reshape(L, 1, 1)
