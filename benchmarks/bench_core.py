@@ -9,8 +9,8 @@ Rows (the "Done when" table of the estimator-interface issue):
    against the same command once the cache is warm.
 3. The same setup in a new process: the whole ``tsfault simulate ex2-s2`` with a warm cache
    (best of 3), against ``python -c "import numpy"`` (the floor of any Python process).
-4. ``tsfault montecarlo ex2-s2 --runs 100 --jobs 2`` against 100 × one hand-loop run (RK4, the
-   study's method) ÷ 2 cores.
+4. ``tsfault montecarlo ex2-s2 --runs 100 --jobs 2 --x0-spread 0.05`` (ex2-s2 is noise-free,
+   so the study draws x0) against 100 × one hand-loop run (RK4, the study's method) ÷ 2 cores.
 5. ``OnlineEstimator.step`` on ex2-s2 (9 rules, dt = 1 ms, RK4) per sample, against the plain
    numpy update of the same estimator in ``bench_online.py``.
 
@@ -82,10 +82,13 @@ def row_montecarlo(tmp: Path) -> tuple[float, float]:
     one = min(
         run_handwritten(setup, method=setup.scenario.method).wall_time_s for _ in range(3)
     )
-    cmd = [*TSFAULT, "montecarlo", "ex2-s2", "--runs", "100", "--jobs", "2"]
-    cmd += ["--out", str(tmp / "mc")]
-    _wall([*cmd[:4], "4", *cmd[5:]])  # warm the caches with a small study
-    return _wall(cmd), 100 * one / 2
+    # ex2-s2 has no noise: the study draws x0 (the same kernel, every run different)
+    def cmd(runs: int) -> list[str]:
+        return [*TSFAULT, "montecarlo", "ex2-s2", "--runs", str(runs), "--jobs", "2",
+                "--x0-spread", "0.05", "--out", str(tmp / "mc")]  # fmt: skip
+
+    _wall(cmd(4))  # warm the caches with a small study
+    return _wall(cmd(100)), 100 * one / 2
 
 
 def row_online() -> tuple[float, float]:
