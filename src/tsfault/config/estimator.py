@@ -26,12 +26,32 @@ from tsfault.estimators.base import Param
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.ts_model import TSModel
 
-KINDS = ("none", *registry.kinds())
 _COMMON = ("kind", "name", "gains", "design", "premise_source")
-ESTIMATOR_KEYS = {"none": ("kind",)} | {
-    k: (*_COMMON, *registry.get(k).parameters) for k in registry.kinds()
-}
-KIND_TEXT = {k: registry.description(k) for k in registry.kinds()}
+
+
+def kinds() -> tuple[str, ...]:
+    """``none`` and every registered estimator kind (read at call time: kinds registered after
+    this module was imported are accepted too)."""
+    return ("none", *registry.kinds())
+
+
+def __getattr__(name: str):
+    """``KINDS``, ``ESTIMATOR_KEYS`` and ``KIND_TEXT`` as tables computed from the registry now
+    (the names of earlier versions of this module)."""
+    if name == "KINDS":
+        return kinds()
+    if name == "ESTIMATOR_KEYS":
+        return {k: estimator_keys(k) for k in kinds()}
+    if name == "KIND_TEXT":
+        return {k: registry.description(k) for k in registry.kinds()}
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def estimator_keys(kind: str) -> tuple[str, ...]:
+    """The keys ``[estimator]`` takes with ``kind``."""
+    if kind == "none":
+        return ("kind",)
+    return (*_COMMON, *registry.get(kind).parameters)
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,8 +105,9 @@ def parse_estimator(
 ) -> EstimatorSpec | None:
     if sec is None:
         return None
-    kind = sec.string("kind", choices=KINDS, hint=", ".join(KINDS))
-    sec.check_keys(ESTIMATOR_KEYS[kind], why=f" with kind = {kind!r}")
+    choices = kinds()
+    kind = sec.string("kind", choices=choices, hint=", ".join(choices))
+    sec.check_keys(estimator_keys(kind), why=f" with kind = {kind!r}")
     if kind == "none":
         return None
     if model is None:

@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
-from tsfault.config.estimator import KIND_TEXT
 from tsfault.config.load import Config, _as_config, build_setup
 from tsfault.control.pdc import ExpressionController, PDCController
 from tsfault.design.lmi import undetectable_modes
 from tsfault.errors import TsfaultError
+from tsfault.estimators import registry
 from tsfault.inverse.linear import ts_inverse
 from tsfault.inverse.nonlinear import nonlinear_inverse, rank_CB
 from tsfault.model.sector import check_sector_model
@@ -100,7 +100,7 @@ def _strategy_lines(config: Config) -> list[str]:
     if model is None:
         lines.append("  every estimator needs a T–S model: add [ts]")
         return lines
-    lines.append(f"  luenberger: applicable ({KIND_TEXT['luenberger']})")
+    lines.append(f"  luenberger: applicable ({registry.description('luenberger')})")
     try:
         rank_CB(model, require=True)
         if nl is None:
@@ -155,8 +155,8 @@ def _setup_lines(config: Config) -> list[str]:
             else "gains designed by " + ", ".join(f"{k} = {v}" for k, v in est.design.items())
         )
         lines.append(
-            f"estimator: {est.kind} ({KIND_TEXT[est.kind]}), {gains}, premise from "
-            f"{est.premise_source}" + (f", tau = {est.tau:g}" if est.kind != "luenberger" else "")
+            f"estimator: {est.kind} ({registry.description(est.kind)}), {gains}, premise from "
+            f"{est.premise_source}" + (f", tau = {est.tau:g}" if est.tau is not None else "")
         )
     ctrl = config.controller
     if ctrl is None:

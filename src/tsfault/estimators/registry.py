@@ -12,15 +12,21 @@ import difflib
 
 from tsfault.errors import InvalidValueError
 from tsfault.estimators.base import Estimator
+from tsfault.estimators.fafe import FastAdaptiveFaultEstimator
 from tsfault.estimators.inverse_observer import NonlinearInverseObserver, TSInverseObserver
 from tsfault.estimators.luenberger import TSLuenbergerObserver
 from tsfault.estimators.rsmo import SlidingModeObserver
+from tsfault.estimators.smo_eoi import EquivalentInjectionObserver
+from tsfault.estimators.uio import UnknownInputObserver
 
 _BUILTIN: tuple[type[Estimator], ...] = (
     TSLuenbergerObserver,
     NonlinearInverseObserver,
     TSInverseObserver,
     SlidingModeObserver,
+    FastAdaptiveFaultEstimator,
+    EquivalentInjectionObserver,
+    UnknownInputObserver,
 )
 
 _REGISTRY: dict[str, type[Estimator]] = {}
