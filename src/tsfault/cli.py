@@ -6,6 +6,7 @@ import argparse
 import gc
 import os
 import sys
+import textwrap
 from pathlib import Path
 
 from tsfault import __version__
@@ -216,6 +217,36 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from tsfault.bench import run_bench, write_leaderboard
+    from tsfault.bench_report import cells, summarise_cell
+
+    powers = [p for group in args.noise_power for p in group] if args.noise_power else None
+    bench = run_bench(
+        args.case,
+        kinds=args.estimator,
+        noise_powers=powers,
+        seeds=args.seeds,
+        jobs=args.jobs,
+        t_final=args.t_final,
+        progress=_progress,
+    )
+    for case, power, rows in cells(bench.rows):
+        noise = "noise-free" if power == 0 else f"noise power {power:g}"
+        print(f"{case}, {noise}: fault RMSE max (worst channel), best first")
+        for e in summarise_cell(rows):
+            what = _fmt(e["fault_rmse"]) if e["applicable"] else e["reason"]
+            best = "—" if e["fault_rmse_max"] is None else format(e["fault_rmse_max"], ".4g")
+            line = f"  {e['rank'] or '-':>2} {e['estimator']:<12} {best:<10} {e['status']:<14} "
+            print(line + textwrap.shorten(what, width=max(20, 118 - len(line))))
+    paths = write_leaderboard(bench, Path(args.out))
+    print(
+        f"wrote {paths['csv']}, {paths['json']} and {paths['html']} ({len(bench.rows)} rows, "
+        f"{bench.wall_time_s:.1f} s wall)"
+    )
+    return 0
+
+
 def _name_value(text: str) -> tuple[str, float]:
     name, sep, value = text.partition("=")
     try:
@@ -335,6 +366,45 @@ def build_parser() -> argparse.ArgumentParser:
     k = sub.add_parser("check", help="validate a TOML configuration and print what it says")
     k.add_argument("config", help="path of the .toml file")
     k.set_defaults(fn=_cmd_check)
+
+    b = sub.add_parser(
+        "bench", help="every registered estimator side by side on the same cases (leaderboard)"
+    )
+    b.add_argument(
+        "--case",
+        action="extend",
+        nargs="+",
+        metavar="NAME|CONFIG",
+        help="bench alias (ex1-constant, ex1-timevarying, ex2, mass-spring-damper), built-in "
+        "case or .toml configuration (repeatable; default: the four aliases)",
+    )
+    b.add_argument(
+        "--estimator",
+        action="extend",
+        nargs="+",
+        metavar="KIND",
+        help="estimator kind (repeatable; default: every registered kind)",
+    )
+    b.add_argument(
+        "--noise-power",
+        type=_float_list,
+        action="extend",
+        nargs="+",
+        metavar="P",
+        help="process-noise powers, for every case (default: each case noise-free and with "
+        "its own noise, the paper's for Examples 1 and 2)",
+    )
+    b.add_argument(
+        "--seeds", type=_positive_int, default=1, help="noise realisations per noisy cell (1)"
+    )
+    _add_jobs(b)
+    b.add_argument(
+        "--t-final", type=_positive_float, help="horizon in seconds (default: the cases')"
+    )
+    b.add_argument(
+        "--out", required=True, help="folder for leaderboard.csv, .json, .html and figures/"
+    )
+    b.set_defaults(fn=_cmd_bench)
 
     r = sub.add_parser("reproduce", help="run the paper's cases and write the results")
     r.add_argument("--out", default="out/reproduce", help="output folder (default out/reproduce)")
