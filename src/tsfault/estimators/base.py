@@ -21,8 +21,9 @@ The contract
 ``initial_state(plant, x0, xhat0)``
     The internal state at ``t = 0`` from the initial estimate ``x̂(0)``.
 ``emit(w, dims)``
-    Source lines, written into the :class:`~tsfault.model.codegen.CodeWriter` ``w``: first
-    ``emit_estimate`` (``xe = x̂`` from the states), then, after the measurement, premises,
+    Source lines, written into the :class:`~tsfault.model.codegen.CodeWriter` ``w``: first,
+    after the measurement ``y``, ``emit_estimate`` (``xe = x̂`` from the states, and ``y`` if
+    needed), then, after the premises,
     input, derivative estimate and fault reconstruction are known, ``emit_dynamics`` (the
     derivative ``dxs`` of the states). The names the generated function provides are those of
     :class:`Names`.
@@ -192,6 +193,11 @@ class Estimator(ABC):
 
     def estimate(self, states: np.ndarray) -> np.ndarray:
         return states
+
+    def estimate_from(self, states: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """``x̂`` (n_t, n) from recorded states and the measured outputs ``y`` (n_t, p) of the
+        same instants (for estimators whose ``x̂`` depends on ``y``); default :meth:`estimate`."""
+        return self.estimate(states)
 
     @property
     def derivative(self) -> DerivativeEstimator | None:

@@ -21,6 +21,7 @@ import functools
 import numpy as np
 
 from tsfault.errors import InvalidValueError, ShapeError
+from tsfault.estimators.base import Estimator
 from tsfault.model.plant import NonlinearPlant
 from tsfault.sim.simulate import METHODS, Scenario, prepare
 
@@ -84,8 +85,10 @@ class OnlineEstimator:
         self._xd = states["xd"].offset
         self._xs = slice(states["xs"].offset, states["xs"].stop)
         self._muhat = slice(n_s + record["muhat"].offset, n_s + record["muhat"].stop)
+        self._y = slice(n_s + record["y"].offset, n_s + record["y"].stop)
         probe = np.zeros((1, states["xs"].size))
-        self._identity = estimator.estimate(probe) is probe  # x̂ is the estimator's state
+        ident = type(estimator).estimate_from is Estimator.estimate_from
+        self._identity = ident and estimator.estimate(probe) is probe  # x̂ is the state
         self.reset()
 
     def reset(self) -> None:
@@ -160,5 +163,7 @@ class OnlineEstimator:
             raise InvalidValueError(f"the estimator diverged at sample {self.k + 1}")
         self.k += 1
         xs = out[self._xs]
-        xhat = xs if self._identity else self._estimator.estimate(xs[None])[0]
+        xhat = (
+            xs if self._identity else self._estimator.estimate_from(xs[None], out[self._y][None])[0]
+        )
         return xhat, out[self._muhat]

@@ -291,7 +291,7 @@ def package(
     return SimulationResult(
         t=t,
         x=k.block(S, "x"),
-        xhat=estimator.estimate(xs) if estimator is not None else xs,
+        xhat=estimator.estimate_from(xs, k.signal(R, "y")) if estimator is not None else xs,
         u=k.signal(R, "u"),
         y=k.signal(R, "y"),
         mu=k.signal(R, "mu"),

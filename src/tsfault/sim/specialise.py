@@ -6,8 +6,9 @@ come from (the simulated plant, or recorded data). :func:`specialise` asks each 
 source of its share of one right-hand-side evaluation, in this order (the order of the
 equations, each reading what the previous ones wrote):
 
-1. ``x̂`` from the estimator's states;
-2. the measured output ``y = h(x) + v`` (2) (or the recorded ``y``);
+1. the measured output ``y = h(x) + v`` (2) (or the recorded ``y``);
+2. ``x̂`` from the estimator's states (and ``y``, e.g. an unknown-input observer's
+   ``x̂ = ζ + H y``);
 3. the rule weights ``h_i(z)`` (7)-(8), ``z`` from ``x`` or ``x̂`` (the premise source);
 4. the input ``u`` from the controller (or the recorded ``u``);
 5. the fault ``μ(t)``;
@@ -149,13 +150,7 @@ def _emit_rhs(w: CodeWriter, plant, estimator, controller, model, dims: Dims, mo
     if mode == "data-x":
         w.work("x", n)
         w.line(f"interp_into(DX, d_t0, d_dt, t, {w.view(N.x)})")
-    # 1. the state estimate
-    if estimator is not None:
-        estimator.emit_estimate(w, dims)
-    else:
-        for b in range(n):
-            w.line(f"{at(N.xe, b)} = {at(N.x, b)}")
-    # 2. the measured output
+    # 1. the measured output (reads x, never x̂)
     if mode == "closed-loop":
         w.comment("measured output y = h(x) + v (2)")
         w.tape(plant.h_tape(), "h_", [at(N.x, b) for b in range(n)],
@@ -165,6 +160,12 @@ def _emit_rhs(w: CodeWriter, plant, estimator, controller, model, dims: Dims, mo
             w.line(f"{at(N.y, j)} += V[iv, {j}]")
     else:
         w.line(f"interp_into(DY, d_t0, d_dt, t, {w.view(N.y)})")
+    # 2. the state estimate (may read y)
+    if estimator is not None:
+        estimator.emit_estimate(w, dims)
+    else:
+        for b in range(n):
+            w.line(f"{at(N.xe, b)} = {at(N.x, b)}")
     # 3. the rule weights
     if model is not None:
         src = N.x if estimator is None or estimator.premise_source == "state" else N.xe
