@@ -281,17 +281,19 @@ def test_levant_sampling_floor_scales_with_dt_and_its_parameters_are_run_time():
     ("method", "ok_ratio", "bad_ratio"), [("euler", 1.5, 2.5), ("rk4", 2.0, 3.0)]
 )
 def test_hgo_explicit_stability_limit_holds_and_is_checked(method, ok_ratio, bad_ratio):
-    """dt/ε below the limit (2 Euler, 2.785 RK4) runs, above it diverges, naming the observer;
-    check_derivative_step refuses the latter and warns above half the limit."""
+    """dt/ε below the limit (2 Euler, 2.785 RK4) runs (with a warning above half the limit),
+    above it simulate refuses the step before running; check_derivative_step says the same."""
     plant, x0 = SIN
     n, m = plant.n_states, plant.n_inputs
     model = TSModel.linear(np.zeros((n, n)), np.zeros((n, m)), np.eye(1, n))
     dt = 1e-4
-    for ratio, status in ((ok_ratio, "ok"), (bad_ratio, "diverged")):
-        probe = Probe(model, _Order(2), 0.005, "hgo", (("hgo_eps", dt / ratio),))
-        r = simulate(plant, Scenario(x0=x0, t_final=0.2, dt=dt, method=method), estimator=probe)
-        assert r.status == status
-    assert "high-gain observer state" in r.message and "hgo_eps" in r.message
+    sc = Scenario(x0=x0, t_final=0.2, dt=dt, method=method)
+    ok = Probe(model, _Order(2), 0.005, "hgo", (("hgo_eps", dt / ok_ratio),))
+    with pytest.warns(DerivativeStepWarning, match="half the explicit stability limit"):
+        assert simulate(plant, sc, estimator=ok).status == "ok"
+    bad = Probe(model, _Order(2), 0.005, "hgo", (("hgo_eps", dt / bad_ratio),))
+    with pytest.raises(InvalidValueError, match=r"hgo_eps = .* unstable under explicit"):
+        simulate(plant, sc, estimator=bad)
     hgo = HighGainDerivative(dt / bad_ratio, 2)
     with pytest.raises(InvalidValueError, match=r"hgo_eps = .* unstable under explicit"):
         check_derivative_step(hgo, dt, method)

@@ -23,7 +23,8 @@ from tsfault.examples import paper_example2 as ex2
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.ts_model import TSModel
 from tsfault.sim.signals import FaultProfile, FaultTerm
-from tsfault.sim.simulate import Scenario, simulate
+from tsfault.sim.simulate import Scenario, bind, simulate
+from tsfault.sim.specialise import specialise
 
 x1, x2, u = sp.symbols("x1 x2 u")
 A = np.array([[0.0, 1.0], [-2.0, -3.0]])
@@ -143,10 +144,15 @@ def test_robot_and_non_minimum_phase_plants_are_refused():
 def test_explicit_step_bound_is_refused_and_would_diverge():
     with pytest.raises(InvalidValueError, match=r"dt·Γ·max_i \|\|F C B_i\|\| = 3 >= 2"):
         FAFE(LINEAR, MODEL, L_GAIN, F_GAIN, gamma=3000.0, dt=1e-3)
-    # built for a smaller step, run at 1e-3: explicit Euler diverges as the check says
+    # built for a smaller step, run at 1e-3: simulate refuses the step (the hook below) ...
     est = FAFE(LINEAR, MODEL, L_GAIN, F_GAIN, gamma=3000.0, dt=1e-4)
-    r = simulate(LINEAR, _scenario("euler", 1e-3, 0.2), estimator=est, xhat0=(0.0, 0.1))
-    assert r.status == "diverged"
+    with pytest.raises(InvalidValueError, match=r"= 3 >= 2"):
+        simulate(LINEAR, _scenario("euler", 1e-3, 0.2), estimator=est, xhat0=(0.0, 0.1))
+    # ... because explicit Euler would diverge there, as the check says
+    kernel = specialise(LINEAR, estimator=est, controller=None, model=est.model)
+    prep = bind(kernel, LINEAR, _scenario("euler", 1e-3, 0.2), estimator=est, controller=None,
+                xhat0=(0.0, 0.1))  # fmt: skip
+    assert prep.run()[2] != 0  # status: non-finite or bound (check_setup bypassed)
     ok = replace(est, gamma=1500.0, dt=1e-3)  # dt·Γ·||FCB|| = 1.5
     assert simulate(LINEAR, _scenario("euler", 1e-3, 0.2), estimator=ok).status == "ok"
     # the simulate-time hook: limit 2 for Euler, 2.785 for RK4

@@ -32,6 +32,7 @@ import numpy as np
 from tsfault.errors import InvalidValueError, NotApplicableError, ShapeError, TsfaultError
 from tsfault.estimators.base import Design, Dims, Estimator, Names, Param
 from tsfault.estimators.derivative import (
+    DERIVATIVE_PARAMS,
     FilteredDerivatives,
     derivative_fields,
 )
@@ -161,6 +162,7 @@ class SlidingModeObserver(FilteredDerivatives, Estimator):
     parameters = MappingProxyType(
         {
             "tau": Param("number", 0.005, positive=True, help="filter (45) time constant, s"),
+            **DERIVATIVE_PARAMS,
             "F": Param("array", help="sliding matrices (rules, q, outputs) or (q, outputs)"),
             "rho": Param("array", 5.0),
             "eta": Param("number", 0.1, minimum=0.0, below=1.0),

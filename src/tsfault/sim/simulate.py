@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -169,6 +170,29 @@ def check_setup(plant: NonlinearPlant, scenario: Scenario, estimator, controller
         raise TypeError(f"unsupported controller {type(controller).__name__}")
     if estimator is not None:
         estimator.check_applies(plant)
+        check_step(estimator, scenario.dt, scenario.method)
+
+
+def check_step(estimator, dt: float, method: str) -> None:
+    """Refuse (InvalidValueError) a fixed step at which the estimator's explicit integration is
+    unstable, warn where it is stable but degraded: the estimator's ``check_step`` (which
+    covers its derivative estimator), else its derivative estimator's. A ``check_step``
+    returns ``(refusal, warning)`` texts or ``None`` (it raised or warned itself)."""
+    fn = getattr(estimator, "check_step", None)
+    if fn is None:
+        fn = getattr(estimator.derivative, "check_step", None)
+    result = fn(float(dt), method) if fn is not None else None
+    if result is None:
+        return
+    refusal, warning = result
+    if refusal is not None:
+        raise InvalidValueError(refusal)
+    if warning is not None:
+        warnings.warn(warning, StepWarning, stacklevel=3)
+
+
+class StepWarning(UserWarning):
+    """An estimator is integrated with a fixed step that degrades it (but is stable)."""
 
 
 def bind(
