@@ -1,0 +1,444 @@
+"""Tuning of the augmented extended Kalman filter (:mod:`tsfault.estimators.ekf`).
+
+Nothing here is an LMI: the numbers are the fault model's matrices, the noise intensities read
+from a scenario, the stationary Kalman–Bucy covariance of the linearisation at the origin (the
+default ``P(0)``), the fault-bandwidth rule for ``Q_f`` and a PBH observability check of the
+augmented linearisations. Everything is plain numpy / scipy (no cvxpy).
+
+Augmented state ``z = [x; ξ]`` with the fault ``f = H ξ``, ``ξ' = S ξ + G w_f``:
+
+* ``random-walk``: ``ξ = f`` (m), ``S = 0``, ``G = I``;
+* ``integrated-random-walk``: ``ξ = [f; f']`` (2m), ``S = [[0, I], [0, 0]]``, ``G = [0; I]``;
+* ``harmonic`` of ``ω``: ``ξ = [f; f']``, ``S = [[0, I], [−ω² I, 0]]``, ``G = [0; I]``
+  (the chain with noise on its last state only, METHODS.md pitfalls).
+
+The linearisation of the plant ``x' = f(x, u + f)``, ``y = h(x)`` at ``(x, v)`` augments to
+``F = [[∂f/∂x, ∂f/∂v H], [0, S]]``, ``C̄ = [∂h/∂x, 0]``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tsfault.design.lmi import undetectable_modes
+from tsfault.errors import DesignError, InvalidValueError, ShapeError
+
+FAULT_MODELS = ("random-walk", "integrated-random-walk", "harmonic")
+
+#: Default fault bandwidth ω_f of the Q_f rule, rad/s (docs/methods/ekf.md).
+DEFAULT_FAULT_BANDWIDTH = 20.0
+#: Output-noise intensity that stands in for R on every output when the scenario has neither
+#: measurement nor process noise (the filter is then invariant to the common scale of Q and R,
+#: so only the ratio q_f / R, fixed by the bandwidth rule, matters).
+R_NOISE_FREE = 1e-6
+#: Error gain at ω_f that defines the fault bandwidth: σ_max(I − T(jω_f)) = 1/√2 (−3 dB).
+BANDWIDTH_GAIN = 1.0 / math.sqrt(2.0)
+
+
+@dataclass(frozen=True)
+class FaultModel:
+    """The fault exo-model ``ξ' = S ξ + G w_f``, ``f = H ξ`` for ``m`` fault channels."""
+
+    kind: str
+    m: int
+    omega: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in FAULT_MODELS:
+            raise InvalidValueError(
+                f"fault_model = {self.kind!r}; expected one of {', '.join(FAULT_MODELS)}"
+            )
+        om = float(self.omega)
+        if self.kind == "harmonic" and not (math.isfinite(om) and om > 0):
+            raise InvalidValueError(
+                f"fault_model = 'harmonic' needs omega > 0 (rad/s); got omega = {self.omega!r}"
+            )
+        object.__setattr__(self, "omega", om)
+
+    @property
+    def order(self) -> int:
+        """States per fault channel: 1 (random walk) or 2 (the chains)."""
+        return 1 if self.kind == "random-walk" else 2
+
+    @property
+    def size(self) -> int:
+        return self.order * self.m
+
+    def S(self) -> np.ndarray:
+        m, k = self.m, self.size
+        S = np.zeros((k, k))
+        if self.order == 2:
+            S[:m, m:] = np.eye(m)
+            if self.kind == "harmonic":
+                S[m:, :m] = -(self.omega**2) * np.eye(m)
+        return S
+
+    def G(self) -> np.ndarray:
+        """Noise input (size, m): the last state of each channel's chain."""
+        G = np.zeros((self.size, self.m))
+        G[self.size - self.m :, :] = np.eye(self.m)
+        return G
+
+    def H(self) -> np.ndarray:
+        """Fault read-out (m, size): the first state of each chain."""
+        H = np.zeros((self.m, self.size))
+        H[:, : self.m] = np.eye(self.m)
+        return H
+
+    def describe(self) -> str:
+        if self.kind == "random-walk":
+            return "random walk f' = w_f"
+        if self.kind == "integrated-random-walk":
+            return "integrated random walk f'' = w_f (chain [f, f'])"
+        return f"harmonic f'' = -ω² f + w_f, ω = {self.omega:g} rad/s (chain [f, f'])"
+
+
+def augment(A, B, C, fm: FaultModel) -> tuple[np.ndarray, np.ndarray]:
+    """``(F (N, N), C̄ (p, N))`` of the augmented linearisation ``(A, B, C)``."""
+    n, k = A.shape[0], fm.size
+    F = np.zeros((n + k, n + k))
+    F[:n, :n] = A
+    F[:n, n:] = B @ fm.H()
+    F[n:, n:] = fm.S()
+    Cb = np.hstack([C, np.zeros((C.shape[0], k))])
+    return F, Cb
+
+
+def origin_linearisation(plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(∂f/∂x, ∂f/∂v, ∂h/∂x)`` of the plant at ``x = 0``, ``v = 0``; DesignError if not
+    finite there."""
+    A, B, C = plant.jacobians(np.zeros(plant.n_states), np.zeros(plant.n_inputs))
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B)) and np.all(np.isfinite(C))):
+        raise DesignError(
+            f"the Jacobians of plant {plant.name!r} are not finite at the origin (x = 0, u = 0), "
+            "where the EKF's default P(0) and fault bandwidth are computed; give P0 and Q_f"
+        )
+    return A, B, C
+
+
+def observability(plant, model, fm: FaultModel) -> list[tuple[str, list]]:
+    """PBH check of the augmented linearisations: at the plant's origin and of every rule's
+    local model ``(A_i, B_i, C_i)``; ``[(label, undetectable modes)]`` (modes with
+    ``Re λ >= 0`` that ``C̄`` does not see)."""
+    out = []
+    try:
+        lins = [("plant Jacobian at the origin", origin_linearisation(plant))]
+    except DesignError as exc:
+        lins = []
+        out.append((str(exc), [complex("nan")]))
+    for i in range(model.n_rules):
+        lins.append((f"rule {i + 1} local model", (model.A[i], model.B[i], model.C[i])))
+    for label, (A, B, C) in lins:
+        F, Cb = augment(A, B, C, fm)
+        out.append((label, undetectable_modes(F, Cb, threshold=-1e-9)))
+    return out
+
+
+def observability_reason(plant, model, fm: FaultModel) -> str | None:
+    """``None`` if every augmented linearisation of :func:`observability` is detectable."""
+    for label, bad in observability(plant, model, fm):
+        if bad:
+            modes = ", ".join(f"{complex(lam):.4g}" for lam, *_ in bad)
+            return (
+                f"the state augmented with the fault ({fm.describe()}) is not observable from "
+                f"the outputs: {label} has the unobservable mode(s) {modes} "
+                "(PBH rank test of [λI − F; C̄])"
+            )
+    return None
+
+
+# -- noise intensities ------------------------------------------------------------------------
+
+
+def noise_free(scenario) -> bool:
+    """True without a scenario, or when it has neither process nor measurement noise."""
+    if scenario is None:
+        return True
+    specs = (scenario.process_noise, scenario.measurement_noise)
+    return all(s is None or s.power == 0 or not s.channels for s in specs)
+
+
+def _spec_diag(spec, width: int) -> np.ndarray:
+    """Intensity (PSD) per channel of a NoiseSpec: its power on its channels, else 0."""
+    d = np.zeros(width)
+    if spec is not None and spec.power > 0:
+        d[list(spec.channels)] = spec.power
+    return d
+
+
+def scenario_noise(plant, scenario) -> tuple[np.ndarray, np.ndarray, str]:
+    """``(Q_x (n, n), R (p, p), how)`` from the scenario's noise (docs/methods/ekf.md).
+
+    ``Q_x = diag(power)`` on the process-noise channels: band-limited white noise whose held
+    samples have variance ``power / T_s`` has the intensity (two-sided PSD, autocorrelation
+    integral) ``(power / T_s) · T_s = power``. ``R`` likewise from the measurement noise; an
+    output without measurement noise (exact) gets the regulariser
+    ``R_jj = (C Q_x Cᵀ)_jj · T_s²`` (the output channel's filter bandwidth ``1/T_s``, the
+    bandwidth up to which the held noise is white), with ``C = ∂h/∂x`` at the origin; with no
+    noise at all ``R_jj = R_NOISE_FREE``.
+    """
+    n, p = plant.n_states, plant.n_outputs
+    pn = None if scenario is None else scenario.process_noise
+    mn = None if scenario is None else scenario.measurement_noise
+    qd = _spec_diag(pn, n)
+    rd = _spec_diag(mn, p)
+    exact = rd == 0
+    how = [
+        f"Q_x = diag(process-noise power {pn.power:g} on channels {pn.channels})"
+        if pn is not None and pn.power > 0
+        else "Q_x = 0 (no process noise)"
+    ]
+    if mn is not None and mn.power > 0:
+        how.append(f"R = measurement-noise power {mn.power:g} on outputs {mn.channels}")
+    if exact.any():
+        if qd.any():
+            _, _, C = origin_linearisation(plant)
+            cq = np.einsum("jb,b,jb->j", C, qd, C)
+            fill = cq[cq > 0].min() if (cq > 0).any() else qd[qd > 0].min()
+            reg = np.where(cq > 0, cq, fill) * pn.sample_time**2
+            how.append(
+                f"exact outputs {tuple(int(j) for j in np.flatnonzero(exact))}: regulariser "
+                f"R_jj = (C Q_x Cᵀ)_jj T_s² with T_s = {pn.sample_time:g} s"
+            )
+        else:
+            reg = np.full(p, R_NOISE_FREE)
+            how.append(f"exact outputs, no noise: regulariser R_jj = {R_NOISE_FREE:g}")
+        rd = np.where(exact, reg, rd)
+    return np.diag(qd), np.diag(rd), "; ".join(how)
+
+
+# -- the stationary filter at the origin and the fault-bandwidth rule ---------------------------
+
+
+def stationary_covariance(F, Cb, Q, R, alpha: float = 0.0) -> np.ndarray:
+    """Stabilising solution ``P`` of ``(F + αI) P + P (F + αI)ᵀ + Q − P C̄ᵀ R⁻¹ C̄ P = 0``."""
+    from scipy.linalg import solve_continuous_are
+
+    N = F.shape[0]
+    Fa = F + alpha * np.eye(N)
+    try:
+        P = solve_continuous_are(Fa.T, Cb.T, Q, R)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise DesignError(
+            f"the stationary Kalman–Bucy covariance at the origin does not exist ({exc}); give "
+            "P0, or a Q_x that excites every unstable mode"
+        ) from None
+    P = 0.5 * (P + P.T)
+    FP, PCRCP = Fa @ P, P @ Cb.T @ np.linalg.solve(R, Cb @ P)
+    res = FP + FP.T + Q - PCRCP
+    scale = max(float(np.abs(t).max()) for t in (FP, Q, PCRCP))
+    if not np.all(np.isfinite(P)) or np.abs(res).max() > 1e-4 * max(scale, 1e-300):
+        raise DesignError(
+            f"the stationary covariance at the origin failed the residual check "
+            f"(|residual| = {np.abs(res).max():.3g}); give P0"
+        )
+    return P
+
+
+def closed_loop(F, Cb, P, R) -> np.ndarray:
+    """``F − P C̄ᵀ R⁻¹ C̄`` (the filter's error dynamics)."""
+    return F - P @ Cb.T @ np.linalg.solve(R, Cb)
+
+
+def error_gain(F, Cb, P, R, n: int, B: np.ndarray, fm: FaultModel, omega: float) -> float:
+    """``σ_max(I − T(jω))``, ``T`` the transfer from a true fault to ``f̂`` of the linear
+    stationary filter (error coordinates ``[x − x̂; ξ̂]``)."""
+    Acl = closed_loop(F, Cb, P, R)
+    N = F.shape[0]
+    M = Acl.copy()
+    M[:n, n:] *= -1.0  # ξ̂ -> −ξ̂: [[A − K_x C, −B H], [K_ξ C, S]]
+    M[n:, :n] *= -1.0
+    Bin = np.vstack([B, np.zeros((N - n, B.shape[1]))])
+    Hout = np.hstack([np.zeros((fm.m, n)), fm.H()])
+    T = Hout @ np.linalg.solve(1j * omega * np.eye(N) - M, Bin)
+    return float(np.linalg.svd(np.eye(fm.m) - T, compute_uv=False)[0])
+
+
+def fault_noise_shape(B: np.ndarray) -> np.ndarray:
+    """``(Bᵀ B)⁻¹`` (m, m): a fault whose effect ``B f`` on ``ẋ`` is isotropic."""
+    BtB = B.T @ B
+    if np.linalg.matrix_rank(BtB) < B.shape[1]:
+        raise DesignError(
+            f"∂f/∂u at the origin has rank {np.linalg.matrix_rank(B)} < {B.shape[1]} inputs: "
+            "the Q_f rule needs every fault channel to act; give Q_f"
+        )
+    S = np.linalg.inv(BtB)
+    return 0.5 * (S + S.T)
+
+
+def bandwidth_rule(plant, fm: FaultModel, Qx, R, omega_f: float, alpha: float = 0.0):
+    """``Q_f = q (Bᵀ B)⁻¹`` with the scalar ``q`` that puts the fault bandwidth at ``ω_f``:
+    ``σ_max(I − T(jω_f)) = 1/√2`` for the stationary filter of the origin linearisation
+    (bisection on log q). Returns ``(Q_f, q, achieved gain)``."""
+    if not (math.isfinite(omega_f) and omega_f > 0):
+        raise InvalidValueError(f"fault_bandwidth = {omega_f!r}; expected > 0 (rad/s)")
+    A, B, C = origin_linearisation(plant)
+    F, Cb = augment(A, B, C, fm)
+    shape = fault_noise_shape(B)
+    G = fm.G()
+    n = A.shape[0]
+
+    def gain(logq: float) -> float:
+        Q = full_q(Qx, G @ (10.0**logq * shape) @ G.T)
+        try:
+            P = stationary_covariance(F, Cb, Q, R, alpha)
+        except DesignError as exc:
+            raise DesignError(
+                f"the Q_f rule for a fault bandwidth of {omega_f:g} rad/s failed at "
+                f"q = {10.0**logq:.3g}: {exc}; lower fault_bandwidth or give Q_f"
+            ) from None
+        return error_gain(F, Cb, P, R, n, B, fm, omega_f)
+
+    lo = -14.0  # bracket: the first decade from 1e-14 up whose gain is below the target
+    if gain(lo) <= BANDWIDTH_GAIN:
+        raise DesignError(
+            f"the fault bandwidth exceeds {omega_f:g} rad/s already with q = 1e{lo:g}; give Q_f"
+        )
+    hi = lo
+    while gain(hi) > BANDWIDTH_GAIN:
+        lo, hi = hi, hi + 1.0
+        if hi > 20.0:
+            raise DesignError(
+                f"no Q_f up to q = 1e20 puts the fault bandwidth at {omega_f:g} rad/s; give Q_f"
+            )
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        if gain(mid) > BANDWIDTH_GAIN:
+            lo = mid
+        else:
+            hi = mid
+    q = 10.0**hi
+    return q * shape, q, gain(hi)
+
+
+def full_q(Qx, Qxi) -> np.ndarray:
+    """``blkdiag(Q_x, Q_ξ)``."""
+    n, k = Qx.shape[0], Qxi.shape[0]
+    Q = np.zeros((n + k, n + k))
+    Q[:n, :n] = Qx
+    Q[n:, n:] = Qxi
+    return Q
+
+
+def psd_matrix(name: str, value, size: int, *, definite: bool) -> np.ndarray:
+    """A symmetric (semi)definite (size, size) matrix from a matrix or a diagonal vector."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(size, float(arr))
+    if arr.ndim == 1:
+        if arr.shape != (size,):
+            raise ShapeError(
+                f"{name} has shape {arr.shape}; expected ({size}, {size}) or ({size},)"
+            )
+        arr = np.diag(arr)
+    if arr.shape != (size, size):
+        raise ShapeError(f"{name} has shape {arr.shape}; expected ({size}, {size}) or ({size},)")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidValueError(f"{name} has non-finite entries")
+    if np.abs(arr - arr.T).max() > 1e-12 * max(1.0, np.abs(arr).max()):
+        raise InvalidValueError(f"{name} is not symmetric")
+    lam = np.linalg.eigvalsh(arr) if size else np.zeros(0)
+    tol = 1e-12 * max(1.0, float(np.abs(arr).max()))
+    if size and (lam.min() <= 0 if definite else lam.min() < -tol):
+        want = "positive definite" if definite else "positive semidefinite"
+        raise InvalidValueError(f"{name} is not {want} (smallest eigenvalue {lam.min():.3g})")
+    return np.ascontiguousarray(0.5 * (arr + arr.T))
+
+
+# -- the whole tuning and its certificate ------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class EKFTuning:
+    """What :func:`tune` chose and why: the design ``result`` of the EKF."""
+
+    Q_x: np.ndarray
+    Q_f: np.ndarray
+    R: np.ndarray
+    P0: np.ndarray
+    alpha: float
+    fault: FaultModel
+    how: tuple[str, ...]
+
+    def params(self) -> dict[str, Any]:
+        return {"Q_x": self.Q_x, "Q_f": self.Q_f, "R": self.R, "P0": self.P0, "alpha": self.alpha}
+
+
+def tune(plant, model, params, *, scenario=None, alpha: float = 0.0) -> EKFTuning:
+    """Q_x, Q_f, R and P0: the given ones, the others by the documented rules
+    (:func:`~tsfault.design.ekf_tuning.scenario_noise`, the fault-bandwidth rule, the
+    stationary covariance of the origin linearisation)."""
+    n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
+    fm = FaultModel(params.get("fault_model", "random-walk"), m, params.get("omega") or 0.0)
+    N = n + fm.size
+    qx0, r0, how = scenario_noise(plant, scenario)
+    notes = [] if "Q_x" in params and "R" in params else [how]
+    given = {k: params.get(k) is not None for k in ("Q_x", "Q_f", "R", "P0")}
+    Qx = psd_matrix("Q_x", params["Q_x"], n, definite=False) if given["Q_x"] else qx0
+    R = psd_matrix("R", params["R"], p, definite=True) if given["R"] else r0
+    if given["Q_f"]:
+        Qf = psd_matrix("Q_f", params["Q_f"], m, definite=False)
+    else:
+        wf = float(params.get("fault_bandwidth") or DEFAULT_FAULT_BANDWIDTH)
+        Qf, q, g = bandwidth_rule(plant, fm, Qx, R, wf, alpha)
+        notes.append(
+            f"Q_f = q (Bᵀ B)⁻¹ with B = ∂f/∂u at the origin and q = {q:.4g}: fault bandwidth "
+            f"{wf:g} rad/s (σ_max(I − T(jω_f)) = {g:.3f})"
+        )
+    Q = full_q(Qx, fm.G() @ Qf @ fm.G().T)
+    if given["P0"]:
+        P0 = psd_matrix("P0", params["P0"], N, definite=False)
+    else:
+        A, B, C = origin_linearisation(plant)
+        F, Cb = augment(A, B, C, fm)
+        P0 = stationary_covariance(F, Cb, Q, R, alpha)
+        notes.append("P0 = the stationary Kalman–Bucy covariance of the origin linearisation")
+        if not any(given.values()) and noise_free(scenario):
+            # no noise: the filter is invariant to a common scale of Q, R and P; fix it so
+            # that P0's largest diagonal entry is 1 (P stays far from the run's bound)
+            c = 1.0 / float(np.diag(P0).max())
+            Qf, R, P0 = c * Qf, c * R, c * P0
+            notes.append(f"no noise: Q_f, R and P0 scaled by {c:.4g} (P0's largest entry 1)")
+    return EKFTuning(Qx, Qf, R, P0, float(alpha), fm, tuple(notes))
+
+
+def certificate_text(ekf, result=None) -> str:
+    """Q, R, P0, how they were chosen, the observability check and the stationary filter of
+    the origin linearisation (its poles and the explicit-step limit they set)."""
+    np_fmt = {"float_kind": lambda v: f"{v:.4g}"}
+    fm = ekf.fault
+    lines = [f"augmented EKF, fault model: {fm.describe()}; fading memory α = {ekf.alpha:g}"]
+    how = result.how if isinstance(result, EKFTuning) else ekf.how
+    lines += [f"  {h}" for h in how]
+    for key in ("Q_x", "Q_f", "R", "P0"):
+        text = np.array2string(getattr(ekf, key), formatter=np_fmt, max_line_width=100)
+        lines.append(f"{key} =\n{text}")
+    lines.append("observability of [x; fault] (PBH, modes with Re λ >= 0):")
+    for label, bad in observability(ekf.plant, ekf.model, fm):
+        state = (
+            "observable"
+            if not bad
+            else "UNOBSERVABLE " + ", ".join(f"{complex(lam):.4g}" for lam, *_ in bad)
+        )
+        lines.append(f"  {label}: {state}")
+    try:
+        Ps, lam = ekf.stationary()
+        fast = float(np.abs(lam).max())
+        lines.append(
+            "stationary filter at the origin: poles |λ| from "
+            f"{np.abs(lam).min():.4g} to {fast:.4g} 1/s; the Riccati ODE's fastest rate is "
+            f"≈ {2 * fast:.4g} 1/s: explicit RK4 needs dt < {2.785 / (2 * fast):.3g} s, "
+            f"Euler dt < {2.0 / (2 * fast):.3g} s"
+        )
+        sd = np.sqrt(np.diag(Ps)[ekf.plant.n_states : ekf.plant.n_states + fm.m])
+        lines.append(
+            "  stationary fault-estimate standard deviation (model's own): "
+            + ", ".join(f"{v:.4g}" for v in sd)
+        )
+    except DesignError as exc:
+        lines.append(f"stationary filter at the origin: {exc}")
+    return "\n".join(lines)

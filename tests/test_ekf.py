@@ -1,0 +1,261 @@
+"""The augmented extended Kalman filter (kind "ekf"): against the Kalman–Bucy filter of an LTI
+plant integrated independently, its tuning rebuilt in numpy, refusals, and a TOML run on the
+robot of Example 2."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy as sp
+from scipy.linalg import solve_continuous_are
+
+from tsfault.config import estimator as config_estimator
+from tsfault.config import load_config
+from tsfault.config.load import build_setup
+from tsfault.control.pdc import ExpressionController
+from tsfault.design import ekf_tuning as tun
+from tsfault.errors import ConfigError, InvalidValueError, NotApplicableError, ShapeError
+from tsfault.estimators import registry
+from tsfault.estimators.ekf import ExtendedKalmanFilter as EKF
+from tsfault.model.plant import NonlinearPlant
+from tsfault.model.ts_model import TSModel
+from tsfault.sim.signals import FaultProfile, FaultTerm, NoiseSpec
+from tsfault.sim.simulate import Scenario, prepare, simulate
+
+x1, x2, u, t = sp.symbols("x1 x2 u t")
+A = np.array([[0.0, 1.0], [-2.0, -0.3]])
+B = np.array([[0.0], [1.0]])
+C = np.array([[1.0, 0.5]])
+LINEAR = NonlinearPlant("linear", (x1, x2), (u,), (x2, -2 * x1 - 0.3 * x2 + u), (x1 + 0.5 * x2,))
+MODEL = TSModel.linear(A, B, C)
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+@pytest.fixture
+def ekf_kind(monkeypatch):
+    """Register kind "ekf" for the test (and make the configuration reader see it)."""
+    added = "ekf" not in registry._REGISTRY
+    if added:
+        registry.register(EKF)
+    if not hasattr(config_estimator, "estimator_keys"):  # a reader with import-time tables
+        if "ekf" not in config_estimator.KINDS:
+            monkeypatch.setattr(config_estimator, "KINDS", (*config_estimator.KINDS, "ekf"))
+            keys = (*config_estimator._COMMON, *EKF.parameters)
+            monkeypatch.setitem(config_estimator.ESTIMATOR_KEYS, "ekf", keys)
+    try:
+        yield
+    finally:
+        if added:
+            registry._REGISTRY.pop("ekf")
+
+
+def _scenario(dt=1e-3, t_final=2.0):
+    fault = FaultProfile(
+        1, (FaultTerm("constant", 0, 0.8, t_on=0.5), FaultTerm("sine", 0, 0.5, t_on=1.0, omega=3.0))
+    )
+    return Scenario(
+        x0=(0.4, -0.2),
+        t_final=t_final,
+        dt=dt,
+        method="euler",
+        fault=fault,
+        process_noise=NoiseSpec(1e-3, 1e-2, (0, 1)),
+        measurement_noise=NoiseSpec(1e-4, 1e-2, (0,)),
+        seed=3,
+    )
+
+
+def _textbook(F, Bbar, Cbar, Q, R, P0, z0, U, Y, dt, alpha):
+    """Kalman–Bucy filter of the LTI system, explicit Euler in numpy (Riccati form)."""
+    Ri = np.linalg.inv(R)
+    z, P = z0.copy(), P0.copy()
+    Z, Ps = [z.copy()], [P.copy()]
+    for k in range(U.shape[0] - 1):
+        K = P @ Cbar.T @ Ri
+        dz = F @ z + Bbar @ U[k] + K @ (Y[k] - Cbar @ z)
+        dP = F @ P + P @ F.T + Q - P @ Cbar.T @ Ri @ Cbar @ P + 2 * alpha * P
+        z, P = z + dt * dz, P + dt * dP
+        Z.append(z.copy())
+        Ps.append(P.copy())
+    return np.array(Z), np.array(Ps)
+
+
+@pytest.mark.parametrize(
+    ("fault_model", "extra"),
+    [("random-walk", {}), ("integrated-random-walk", {"alpha": 0.3}), ("harmonic", {"omega": 3.0})],
+)
+def test_equals_the_kalman_bucy_filter_of_the_lti_plant(fault_model, extra):
+    sc = _scenario()
+    est = EKF.build(
+        LINEAR,
+        MODEL,
+        None,
+        name="ekf",
+        premise_source="state",
+        scenario=sc,
+        fault_model=fault_model,
+        **extra,
+    )
+    law = ExpressionController((-0.5 * x1 + 0.3 * sp.sin(2 * t),), (x1, x2), t, feedback="state")
+    xhat0 = (0.1, 0.0)
+    prep = prepare(LINEAR, sc, estimator=est, controller=law, xhat0=xhat0)
+    S, Rec, status, *_ = prep.run()
+    assert status == 0
+    xs = prep.kernel.block(S, "xs")
+    U, Y = prep.kernel.signal(Rec, "u"), prep.kernel.signal(Rec, "y")
+    muhat = prep.kernel.signal(Rec, "muhat")
+    fm = tun.FaultModel(fault_model, 1, extra.get("omega", 0.0))
+    F, Cbar = tun.augment(A, B, C, fm)
+    Bbar = np.vstack([B, np.zeros((fm.size, 1))])
+    Q = tun.full_q(est.Q_x, fm.G() @ est.Q_f @ fm.G().T)
+    z0 = np.concatenate([xhat0, np.zeros(fm.size)])
+    Z, Ps = _textbook(F, Bbar, Cbar, Q, est.R, est.P0, z0, U, Y, sc.dt, extra.get("alpha", 0.0))
+    N = 2 + fm.size
+    np.testing.assert_allclose(xs[:, :N], Z, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(muhat[:, 0], Z[:, 2], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(est.covariance(xs), Ps, rtol=1e-10, atol=1e-12)
+    # the Q and R the scenario gave: intensities = noise powers; R from the measurement noise
+    np.testing.assert_array_equal(est.Q_x, 1e-3 * np.eye(2))
+    np.testing.assert_array_equal(est.R, [[1e-4]])
+
+
+def test_design_rebuilt_in_numpy():
+    params = {
+        "fault_model": "integrated-random-walk",
+        "fault_bandwidth": 6.0,
+        "Q_x": [1e-3, 1e-3],
+        "R": [1e-4],
+    }
+    d = EKF.design(LINEAR, MODEL, params, {"alpha": 0.0})
+    assert d.gains.shape == (0, 2, 1)
+    Qx, Qf, R, P0 = (np.asarray(d.params[k]) for k in ("Q_x", "Q_f", "R", "P0"))
+    fm = tun.FaultModel("integrated-random-walk", 1)
+    F, Cb = tun.augment(A, B, C, fm)
+    Q = np.zeros((4, 4))
+    Q[:2, :2] = Qx
+    Q[3, 3] = Qf[0, 0]  # the noise drives the chain's last state f'
+    # P0 is the stabilising solution of the filter's algebraic Riccati equation
+    np.testing.assert_allclose(P0, solve_continuous_are(F.T, Cb.T, Q, R), rtol=1e-8)
+    res = F @ P0 + P0 @ F.T + Q - P0 @ Cb.T @ np.linalg.solve(R, Cb @ P0)
+    assert np.abs(res).max() < 1e-9 * np.abs(P0).max()
+    assert np.linalg.eigvalsh(P0).min() > 0
+    K = P0 @ Cb.T @ np.linalg.inv(R)
+    assert np.linalg.eigvals(F - K @ Cb).real.max() < 0
+    # Q_f's rule: |1 - T(j 6)| = 1/sqrt(2) for the fault-to-estimate transfer, written here
+    # as plant (sI - A)^-1 B followed by the filter (sI - A_cl)^-1 K C
+    s = 6.0j
+    plant = C @ np.linalg.solve(s * np.eye(2) - A, B)
+    T = fm.H() @ np.linalg.solve(s * np.eye(4) - (F - K @ Cb), K)[2:] @ plant
+    assert abs(1 - T[0, 0]) == pytest.approx(1 / np.sqrt(2), rel=1e-6)
+    est = EKF.build(
+        LINEAR,
+        MODEL,
+        d.gains,
+        name="ekf",
+        premise_source="state",
+        fault_model="integrated-random-walk",
+        **d.params,
+    )
+    text = est.certificate(d.result)
+    assert "plant Jacobian at the origin: observable" in text and "P0 =" in text
+    assert "Q_f = q (Bᵀ B)⁻¹" in text and "RK4 needs dt <" in text
+
+
+def test_noise_rules():
+    # no noise: Q_x = 0 and the common scale of Q_f, R, P0 fixed by max diag P0 = 1
+    est = EKF.build(LINEAR, MODEL, None, name="ekf", premise_source="state")
+    assert np.diag(est.P0).max() == pytest.approx(1.0)
+    assert not est.Q_x.any()
+    # exact outputs with process noise: R_jj = (C Q_x C^T)_jj T_s^2
+    sc = Scenario(x0=(0.0, 0.0), process_noise=NoiseSpec(1e-3, 1e-2, (0, 1)))
+    est = EKF.build(LINEAR, MODEL, None, name="ekf", premise_source="state", scenario=sc)
+    np.testing.assert_allclose(est.R, [[1e-3 * (1 + 0.25) * 1e-4]], rtol=1e-14)
+    np.testing.assert_array_equal(est.Q_x, 1e-3 * np.eye(2))
+    # a filter too fast for the explicit step is refused, with the step it needs
+    stiff = EKF.build(LINEAR, MODEL, None, name="ekf", premise_source="state", scenario=sc,
+                      R=[1e-12])  # fmt: skip
+    with pytest.raises(InvalidValueError, match=r"explicit rk4 needs dt < .* \(dt = 0.0001 s\)"):
+        stiff.check_step(1e-4, "rk4")
+    est.check_step(1e-4, "rk4")
+
+
+BLIND = NonlinearPlant("blind", (x1, x2), (u,), (-x1, -x2 + u), (x1,))
+
+
+def test_unobservable_fault_is_refused(ekf_kind, tmp_path):
+    model = TSModel.linear([[-1.0, 0.0], [0.0, -1.0]], [[0.0], [1.0]], [[1.0, 0.0]])
+    reason = EKF.applies_to(BLIND, model)
+    assert reason is not None and "not observable" in reason and "0" in reason
+    with pytest.raises(NotApplicableError, match="not observable"):
+        EKF.default(BLIND, model, Scenario(x0=(0.0, 0.0)))
+    text = """
+[plant]
+states = ["x1", "x2"]
+inputs = ["u"]
+[plant.equations]
+x1 = "-x1"
+x2 = "-x2 + u"
+[plant.outputs]
+y = "x1"
+[[premise]]
+variable = "x1"
+centres = [-1, 1]
+[ts]
+method = "given"
+A = [[[-1.0, 0.0], [0.0, -1.0]], [[-1.0, 0.0], [0.0, -1.0]]]
+B = [[[0.0], [1.0]], [[0.0], [1.0]]]
+C = [[1.0, 0.0]]
+[estimator]
+kind = "ekf"
+design = {}
+[simulation]
+x0 = [0.0, 0.0]
+"""
+    path = tmp_path / "blind.toml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"does not apply to this plant.*not observable"):
+        load_config(path)
+
+
+def test_bad_parameters_are_refused():
+    with pytest.raises(InvalidValueError, match=r"harmonic.*omega"):
+        EKF.build(LINEAR, MODEL, None, name="e", premise_source="state", fault_model="harmonic")
+    with pytest.raises(ShapeError, match=r"Q_x has shape \(3,\); expected \(2, 2\)"):
+        EKF.build(LINEAR, MODEL, None, name="e", premise_source="state", Q_x=[1, 2, 3])
+    with pytest.raises(InvalidValueError, match="R is not positive definite"):
+        EKF.build(LINEAR, MODEL, None, name="e", premise_source="state", R=[0.0])
+    with pytest.raises(InvalidValueError, match="takes no gains"):
+        EKF.build(LINEAR, MODEL, np.ones((1, 2, 1)), name="e", premise_source="state")
+
+
+def test_runs_from_toml_on_the_robot(ekf_kind, tmp_path):
+    text = (EXAMPLES / "paper_example2_s2.toml").read_text(encoding="utf-8")
+    head, rest = text.split("\n[estimator]", 1)
+    tail = rest[rest.index("\n[simulation]") :]
+    est = """
+[estimator]
+kind = "ekf"
+fault_model = "integrated-random-walk"
+Q_x = [1e-3, 1e-3, 1e-3, 1e-3]
+R = [1e-9, 1e-9]
+fault_bandwidth = 10.0
+design = { alpha = 0.0 }
+"""
+    path = tmp_path / "ex2_ekf.toml"
+    path.write_text(head + est + tail, encoding="utf-8")
+    setup = build_setup(path, t_final=4.0)
+    assert isinstance(setup.estimator, EKF) and setup.estimator.fault_model.startswith("integ")
+    assert "Q_f = q (Bᵀ B)⁻¹" in setup.design()
+    r = simulate(
+        setup.plant,
+        setup.scenario,
+        estimator=setup.estimator,
+        controller=setup.controller,
+        xhat0=setup.xhat0,
+    )
+    assert r.status == "ok", r.message
+    late = r.t > 3.5  # faults 50 sin(2(t-3)) and 50(1 - exp(-4(t-3))) from t = 3
+    err = np.sqrt(np.mean((r.muhat[late] - r.mu[late]) ** 2, axis=0))
+    assert np.all(err < 5.0), err
