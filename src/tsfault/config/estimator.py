@@ -164,7 +164,9 @@ def build_estimator(
             ) from None
         gains, result = designed.gains, designed.result
         params.update(designed.params)
-        note = f"designed, alpha = {spec.design['alpha']:g}"
+        note = "designed"
+        if "alpha" in spec.design:
+            note += f", alpha = {spec.design['alpha']:g}"
         if "method" in spec.design:
             note += f" ({spec.design['method']})"
     try:

@@ -12,6 +12,7 @@ import difflib
 
 from tsfault.errors import InvalidValueError
 from tsfault.estimators.base import Estimator
+from tsfault.estimators.ekf import ExtendedKalmanFilter
 from tsfault.estimators.fafe import FastAdaptiveFaultEstimator
 from tsfault.estimators.inverse_observer import NonlinearInverseObserver, TSInverseObserver
 from tsfault.estimators.luenberger import TSLuenbergerObserver
@@ -27,6 +28,7 @@ _BUILTIN: tuple[type[Estimator], ...] = (
     FastAdaptiveFaultEstimator,
     EquivalentInjectionObserver,
     UnknownInputObserver,
+    ExtendedKalmanFilter,
 )
 
 _REGISTRY: dict[str, type[Estimator]] = {}
