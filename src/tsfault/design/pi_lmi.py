@@ -16,6 +16,8 @@ misses). With ``W_i = P L_i`` and ``Φ_ij = He(P Ā_i − W_i C̄_j) + 2 α P``,
   :mod:`tsfault.design.observer_gains`), in the rescaled coordinates below.
 * ``method = "robust"``: the bounded-real LMI ``[[Φ_ii + C_fᵀ C_f, P N̄], [∗, −γ² I]] ≺ 0``
   (pairs summed); minimise ``γ² + cond_weight · s``: ``‖C_f e‖₂ ≤ γ ‖w‖₂`` with decay ``α``.
+  This block is not homogeneous in ``P``, so ``margin I ≼ P ≼ s I`` (``P ≽ I`` would cut the
+  optimum: on Example 1 it gave γ 3 to 5 times too large).
   ``C_f`` and ``N̄`` are arguments (default ``[0, I]`` and ``[0; I]``); the PI observer passes
   ``C_f = [0, H]`` (the fault error) and ``N̄ = [0; N_ξ]`` (:func:`exo_disturbance`).
 * ``max_rate = r`` (either method) adds the pole disk ``[[−r P, P M_ij], [∗, −r P]] ≺ 0``
@@ -345,8 +347,11 @@ def _solve(Abs, Cbs, alpha_s, rate_s, method, margin, cond_weight, Nbs, Cfs, nam
     W = [cp.Variable((N, p)) for _ in range(L)]
     s_max = cp.Variable(nonneg=True)
     eye = np.eye(N)
-    cons = [sym(P) - eye >> 0, s_max * eye - sym(P) >> 0]
     g2 = cp.Variable(nonneg=True) if method == "robust" else None
+    # P ≽ I fixes the scale of the homogeneous decay LMIs; the bounded-real block is not
+    # homogeneous in P (C_fᵀ C_f), so there P ≽ margin I only (P ≽ I would cut the optimum).
+    lo = 1.0 if g2 is None else margin
+    cons = [sym(P) - lo * eye >> 0, s_max * eye - sym(P) >> 0]
     for i, j in _pairs(Cbs):
         k = 1.0 if i == j else 2.0
         X = P @ Abs[i] - W[i] @ Cbs[j]
@@ -363,12 +368,13 @@ def _solve(Abs, Cbs, alpha_s, rate_s, method, margin, cond_weight, Nbs, Cfs, nam
         PN = P @ Nbs
         blk = cp.bmat([[phi + k * Cfs.T @ Cfs, k * PN], [k * PN.T, -k * g2 * np.eye(q)]])
         cons.append(-sym(blk) - margin * np.eye(N + q) >> 0)
-    if g2 is None:
-        main = cp.Variable(nonneg=True)  # κ: ‖W_i‖² ≤ κ
-        for i in range(L):
-            cons.append(sym(cp.bmat([[main * np.eye(p), W[i].T], [W[i], eye]])) >> 0)
-    else:
-        main = g2
+    # κ bounds ‖W_i‖² (the decay design's objective). The robust design does not minimise it,
+    # but keeps the constraint: without it Clarabel ends 'optimal_inaccurate' far more often
+    # (12 of 30 robot designs against 3 of 30, docs/methods/pi.md).
+    kappa = cp.Variable(nonneg=True)
+    for i in range(L):
+        cons.append(sym(cp.bmat([[kappa * np.eye(p), W[i].T], [W[i], eye]])) >> 0)
+    main = kappa if g2 is None else g2
     problem = cp.Problem(cp.Minimize(main + cond_weight * s_max), cons)
     status = solve(problem, name)
     Pn = 0.5 * (P.value + P.value.T)
