@@ -16,6 +16,7 @@ from tsfault.estimators.ekf import ExtendedKalmanFilter
 from tsfault.estimators.fafe import FastAdaptiveFaultEstimator
 from tsfault.estimators.inverse_observer import NonlinearInverseObserver, TSInverseObserver
 from tsfault.estimators.luenberger import TSLuenbergerObserver
+from tsfault.estimators.pi_observer import PIObserver
 from tsfault.estimators.rsmo import SlidingModeObserver
 from tsfault.estimators.smo_eoi import EquivalentInjectionObserver
 from tsfault.estimators.uio import UnknownInputObserver
@@ -29,6 +30,7 @@ _BUILTIN: tuple[type[Estimator], ...] = (
     EquivalentInjectionObserver,
     UnknownInputObserver,
     ExtendedKalmanFilter,
+    PIObserver,
 )
 
 _REGISTRY: dict[str, type[Estimator]] = {}
