@@ -15,7 +15,7 @@ import tsfault.config.estimator as config_estimator
 from tsfault.config import ConfigError, load_config, run_config
 from tsfault.control.pdc import PDCController
 from tsfault.design.uio_lmi import design_uio_gains, uio_structure
-from tsfault.errors import DesignError, InvalidValueError, NotApplicableError
+from tsfault.errors import DesignError, InvalidValueError, NotApplicableError, ShapeError
 from tsfault.estimators import registry
 from tsfault.estimators.uio import UnknownInputObserver, nonlinear_refusal
 from tsfault.examples import paper_example1 as ex1
@@ -23,6 +23,8 @@ from tsfault.examples import paper_example2 as ex2
 from tsfault.metrics import fault_errors
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.ts_model import TSModel
+from tsfault.sim.estimate import estimate_from_data
+from tsfault.sim.online import OnlineEstimator
 from tsfault.sim.signals import FaultProfile, FaultTerm
 from tsfault.sim.simulate import Scenario, simulate
 
@@ -85,7 +87,7 @@ def test_one_rule_equals_the_textbook_lti_uio(case):
     Ko, Kc = np.array(LTI[case]["Ko"]), np.array(LTI[case]["Kc"])
     m, p = B.shape[1], C.shape[0]
     plant, model = _linear_plant(A, B, C), TSModel.linear(A, B, C)
-    est = UnknownInputObserver(model, Ko, tau=0.01, tau_y=0.004, plant=plant)
+    est = UnknownInputObserver(model, Ko, tau=0.01, plant=plant)
     fault = FaultProfile(m, tuple(LTI[case]["fault"]))
     sc = Scenario(x0=(0.3, -0.2, 0.5), t_final=3.0, dt=1e-3, method="euler", fault=fault)
     xhat0 = (0.1, 0.0, -0.1)
@@ -99,21 +101,21 @@ def test_one_rule_equals_the_textbook_lti_uio(case):
     Lg = Ko @ (np.eye(p) - C @ H) + T @ A @ H
     x = np.array(sc.x0)
     y = C @ x
-    zeta, psi, w = np.array(xhat0) - H @ y, y.copy(), y.copy()
+    zeta, w = np.array(xhat0) - H @ y, y.copy()
     for k in range(r.t.shape[0] - 1):
         y = C @ x
-        u = Kc[0] @ (zeta + H @ psi)  # the controller's x̂ (docs/methods/uio.md)
+        xe = zeta + H @ y  # the exact x̂: the controller, the fault estimate and the record
+        u = Kc[0] @ xe
         mu = fault.values(k * sc.dt)[0]
-        xe = zeta + H @ y
         ydot = (y - w) / est.tau
         muhat = np.linalg.pinv(C @ B) @ (ydot - C @ A @ xe) - u
         for got, want in ((r.x[k], x), (r.y[k], y), (r.u[k], u), (r.muhat[k], muhat),
-                          (r.xhat[k], zeta + H @ psi)):  # fmt: skip
+                          (r.xhat[k], xe)):  # fmt: skip
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-10)
         x = x + sc.dt * (A @ x + B @ (u + mu))
         zeta = zeta + sc.dt * (N @ zeta + Lg @ y)
-        psi = psi + sc.dt * (y - psi) / est.tau_y
         w = w + sc.dt * (y - w) / est.tau
+    np.testing.assert_allclose(r.xhat[0], xhat0, rtol=0, atol=1e-12)
     # the fault does not enter the error: μ̂ reaches μ once the filter has settled
     np.testing.assert_allclose(r.muhat[-1], r.mu[-1], atol=0.05)
     if case == "m1-p2":  # the nonlinear predictor on a linear plant is the same observer
@@ -121,6 +123,13 @@ def test_one_rule_equals_the_textbook_lti_uio(case):
                       xhat0=xhat0)  # fmt: skip
         np.testing.assert_allclose(rn.muhat, r.muhat, rtol=0, atol=1e-9)
         np.testing.assert_allclose(rn.xhat, r.xhat, rtol=0, atol=1e-10)
+        # online, sample by sample, x̂ = ζ + H y of the fed y: the batch estimate of the record
+        batch = estimate_from_data(plant, est, r.t[:200], r.u[:200], r.y[:200], xhat0=xhat0)
+        online = OnlineEstimator(plant, est, dt=sc.dt, xhat0=xhat0)
+        for k in range(200):
+            xe, mh = online.step(r.u[k], r.y[k])
+            np.testing.assert_allclose(xe, batch.xhat[k], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(mh, batch.muhat[k], rtol=0, atol=1e-12)
 
 
 def test_lmi_certificate_rebuilt_in_numpy():
@@ -164,9 +173,12 @@ def test_plants_outside_the_assumptions_are_refused(tmp_path, registered):
     assert "linear output" in nonlinear_refusal(bent, model)
     with pytest.raises(NotApplicableError, match="linear output"):
         UnknownInputObserver(model, np.zeros((3, 2)), plant=bent, predictor="nonlinear")
-    # the output lag of the interface workaround is refused where explicit Euler makes it unstable
-    with pytest.raises(InvalidValueError, match=r"tau_y = 0\.001 s with dt = 0\.005 s"):
-        UnknownInputObserver(model, np.zeros((3, 2))).check_step(5e-3, "euler")
+    # x̂ = ζ + H y needs the outputs: estimate(states) alone is refused, estimate_from checks shapes
+    est = UnknownInputObserver(model, np.zeros((3, 2)))
+    with pytest.raises(InvalidValueError, match="needs the measured outputs"):
+        est.estimate(np.zeros((4, 3)))
+    with pytest.raises(ShapeError, match=r"outputs \(4, 3\).*\(n_t, 2\)"):
+        est.estimate_from(np.zeros((4, 3)), np.zeros((4, 3)))
     # ... and through a TOML file: a double integrator seen by its position (C B = 0)
     text = (
         (EXAMPLES / "mass_spring_damper_s2.toml").read_text().replace('kind = "s2"', 'kind = "uio"')
@@ -186,6 +198,10 @@ def test_runs_from_a_toml_config(tmp_path, registered):
     metrics = run_config(path, t_final=5.0)
     assert metrics["status"] == "ok"
     assert metrics["fault_rmse"][0] < 0.05  # faults of amplitude 0.5 (and 0.3 from t = 6 s)
+    # the former output lag's key is gone (no file in examples/ used it)
+    path.write_text(text.replace('kind = "uio"', 'kind = "uio"\ntau_y = 0.001'), encoding="utf-8")
+    with pytest.raises(ConfigError, match="tau_y"):
+        load_config(path)
 
 
 def test_default_on_example_1_meets_the_target():

@@ -11,12 +11,10 @@ by default, order 1): ``μ̂ = (C B(z))^+ (ẏ_e − C A(z) x̂) − u`` (``pred
 ``G = ∂f/∂u``; on the T–S model both forms are the same observer. It needs ``y = C x``, ``f``
 affine in ``u`` and ``T G(x) = 0`` on the plant's region.
 
-Interface note (docs/methods/uio.md): ``x̂ = ζ + H y`` reads the measured ``y``, which the
-generated right-hand side computes only after ``emit_estimate``. So the exact ``x̂`` is written
-in ``emit_fault_estimate`` (after ``y``) and used by the fault estimate and the dynamics; what
-``emit_estimate`` gives the premises, the controller and the record is ``ζ + H ψ`` with ``ψ``
-a first-order lag of ``y`` (``ψ' = (y − ψ)/τ_y``, τ_y = 1 ms), until the loop computes ``y``
-before ``x̂``.
+``x̂ = ζ + H y`` reads the measured ``y``: the loop computes ``y`` before ``emit_estimate``,
+which writes the exact ``x̂`` (premises, controller, fault estimate and dynamics all see it),
+and the recorded ``x̂`` is :meth:`UnknownInputObserver.estimate_from` of the recorded states
+and outputs (docs/methods/uio.md).
 """
 
 from __future__ import annotations
@@ -35,7 +33,7 @@ from tsfault.design.uio_lmi import (
     observer_matrices,
     uio_structure,
 )
-from tsfault.errors import InvalidValueError, NotApplicableError, TsfaultError
+from tsfault.errors import InvalidValueError, NotApplicableError, ShapeError, TsfaultError
 from tsfault.estimators.base import Design, Dims, Estimator, Names, Param
 from tsfault.estimators.derivative import (
     DERIVATIVE_PARAMS,
@@ -48,7 +46,6 @@ from tsfault.estimators.luenberger import (
     PremiseSource,
     default_design,
     init_observer,
-    positive,
 )
 from tsfault.model.codegen import CodeWriter
 from tsfault.model.plant import NonlinearPlant
@@ -56,9 +53,6 @@ from tsfault.model.tape import compile_tape
 from tsfault.model.ts_model import TSModel
 
 PREDICTORS = ("ts", "nonlinear")
-#: Default time constant of the output lag ψ behind the x̂ that premises, controller and
-#: record see (s); 10 steps of the default dt = 1e-4.
-TAU_Y = 1e-3
 
 PARAMETERS = MappingProxyType(
     {
@@ -67,7 +61,6 @@ PARAMETERS = MappingProxyType(
         "predictor": Param(
             "choice", "ts", choices=PREDICTORS, help="'ts' (T–S blend) or 'nonlinear' (plant f)"
         ),
-        "tau_y": Param("number", TAU_Y, positive=True, help="lag of y in the early x̂, s"),
     }
 )
 
@@ -176,21 +169,19 @@ def _emit_least_squares(w: CodeWriter, M: str, r: str, m: int, p: int) -> None:
 class UnknownInputObserver(FilteredDerivatives, Estimator):
     """T–S UIO with fault reconstruction; gains ``K_i`` (L, n, p).
 
-    States: ``ζ`` (n), then the output lag ``ψ`` (p) of the interface workaround (module
-    docstring). ``plant`` is needed for ``predictor = "nonlinear"``.
+    States: ``ζ`` (n); ``x̂ = ζ + H y``. ``plant`` is needed for ``predictor = "nonlinear"``.
     """
 
     model: TSModel
     gains: np.ndarray
     tau: float = 0.005
     predictor: str = "ts"
-    tau_y: float = TAU_Y
     plant: NonlinearPlant | None = None
     premise_source: PremiseSource = "state"
     name: str = "uio"
     derivative_kind: str = "filter"
     derivative_params: tuple[tuple[str, float], ...] = ()
-    tunables = ("gains", "tau", "tau_y")
+    tunables = ("gains", "tau")
     kind = "uio"
     description = "unknown-input observer (T–S) + fault reconstruction from y'"
     parameters = PARAMETERS
@@ -219,7 +210,7 @@ class UnknownInputObserver(FilteredDerivatives, Estimator):
     def default(cls, plant, model, scenario):
         """Gains by the LMI at the fastest feasible decay in ``α_0 · 2^-k`` with ``α_0 =
         min(5, ½ |Re z|)`` of the slowest invariant zero ``z`` (model only); τ = 5 ms, the
-        filter (45), τ_y = 1 ms, premises measured; the nonlinear predictor where it applies
+        filter (45), premises measured; the nonlinear predictor where it applies
         (:func:`nonlinear_refusal`), else the T–S one."""
         reason = cls.applies_to(plant, model)
         if reason is not None:
@@ -229,11 +220,10 @@ class UnknownInputObserver(FilteredDerivatives, Estimator):
         d = default_design(lambda o: cls.design(plant, model, {}, o, label="default"), alpha)
         pred = "nonlinear" if nonlinear_refusal(plant, model) is None else "ts"
         return cls.build(plant, model, d.gains, name=cls.kind, premise_source="state",
-                         tau=0.005, tau_y=TAU_Y, predictor=pred)  # fmt: skip
+                         tau=0.005, predictor=pred)  # fmt: skip
 
     def __post_init__(self) -> None:
         init_observer(self, with_tau=True)
-        object.__setattr__(self, "tau_y", positive("output lag tau_y", self.tau_y))
         self.check_derivative()
         if self.predictor not in PREDICTORS:
             raise InvalidValueError(f"predictor = {self.predictor!r}; expected one of {PREDICTORS}")
@@ -253,20 +243,6 @@ class UnknownInputObserver(FilteredDerivatives, Estimator):
     @property
     def order(self) -> int:
         return 1
-
-    def check_step(self, dt: float, method: str) -> None:
-        """InvalidValueError if the lag ``ψ`` (pole ``−1/τ_y``) is unstable under explicit
-        ``method`` (``dt ≥ 2 τ_y`` Euler, ``2.785 τ_y`` RK4); then the derivative estimator's
-        own check, where the mixin provides one."""
-        limit = {"euler": 2.0, "rk4": 2.785}.get(method)
-        if limit is not None and dt >= limit * self.tau_y:
-            raise InvalidValueError(
-                f"UIO output lag tau_y = {self.tau_y:g} s with dt = {dt:g} s ({method}): "
-                f"unstable for dt >= {limit:g} tau_y; raise tau_y or lower dt"
-            )
-        parent = getattr(super(), "check_step", None)
-        if parent is not None:
-            parent(dt, method)
 
     def applicability(self, plant) -> str | None:
         own = self.plant
@@ -289,40 +265,45 @@ class UnknownInputObserver(FilteredDerivatives, Estimator):
 
     # -- states --------------------------------------------------------------------------------
     def state_names(self, plant) -> tuple[str, ...]:
-        zeta = tuple(f"UIO state ζ of {s} (x̂ = ζ + H y)" for s in plant.state_names)
-        names = self.model.output_names or tuple(f"y{j + 1}" for j in range(plant.n_outputs))
-        return zeta + tuple(f"UIO output lag ψ of {s}" for s in names)
+        return tuple(f"UIO state ζ of {s} (x̂ = ζ + H y)" for s in plant.state_names)
 
     def initial_state(self, plant, x0, xhat0) -> np.ndarray:
-        """``ζ(0) = x̂(0) − H y(0)`` and ``ψ(0) = y(0)`` with ``y(0) = h(x0)`` (so that
-        ``x̂(0)`` is the given initial estimate)."""
+        """``ζ(0) = x̂(0) − H y(0)`` with ``y(0) = h(x0)`` (so that ``x̂(0)`` is the given
+        initial estimate when ``y(0)`` is noise-free)."""
         xhat0 = super().initial_state(plant, x0, xhat0)
-        y0 = plant.output(np.asarray(x0, float))
-        return np.concatenate([xhat0 - self._st.H @ y0, y0])
+        return xhat0 - self._st.H @ plant.output(np.asarray(x0, float))
 
     def estimate(self, states: np.ndarray) -> np.ndarray:
-        """``ζ + H ψ``: the x̂ the premises and the controller used (module docstring)."""
-        n = self.model.n_states
-        return states[:, :n] + states[:, n:] @ self._st.H.T
+        """Refused: ``x̂ = ζ + H y`` needs the measured outputs (:meth:`estimate_from`)."""
+        raise InvalidValueError(
+            "the UIO estimate x̂ = ζ + H y needs the measured outputs y: call "
+            "estimate_from(states, y)"
+        )
+
+    def estimate_from(self, states: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """``x̂ = ζ + H y`` (n_t, n) from recorded states (n_t, n) and outputs (n_t, p)."""
+        states, y = np.asarray(states, float), np.asarray(y, float)
+        n, p = self.model.n_states, self._st.H.shape[1]
+        if states.ndim != 2 or states.shape[1] != n or y.shape != (states.shape[0], p):
+            raise ShapeError(
+                f"UIO estimate_from: states have shape {states.shape}, outputs {y.shape}; "
+                f"expected (n_t, {n}) and (n_t, {p}) with the same n_t"
+            )
+        return states + y @ self._st.H.T
 
     # -- code ----------------------------------------------------------------------------------
-    def _emit_xhat(self, w: CodeWriter, dims: Dims, source) -> None:
-        """``xe = ζ + H v`` with ``v_j`` = ``source(j)`` (source of an element)."""
-        H, at = "uio_H", w.at
-        for r in range(dims.n):
-            terms = [at(Names.xs, r), *(f"{at(H, r, j)} * {source(j)}" for j in range(dims.p))]
-            w.line(f"{at(Names.xe, r)} = {' + '.join(terms)}")
-
     def emit_estimate(self, w: CodeWriter, dims: Dims) -> None:
-        w.param("uio_H", self._st.H)
-        w.comment("UIO: x̂ = ζ + H ψ before y is known (ψ: lag of y, docs/methods/uio.md)")
-        self._emit_xhat(w, dims, lambda j: w.at(Names.xs, dims.n + j))
+        """``xe = ζ + H y`` (the loop has computed ``y``)."""
+        H, at = w.param("uio_H", self._st.H), w.at
+        w.comment("UIO: x̂ = ζ + H y")
+        for r in range(dims.n):
+            terms = [at(Names.xs, r), *(f"{at(H, r, j)} * {at(Names.y, j)}" for j in range(dims.p))]
+            w.line(f"{at(Names.xe, r)} = {' + '.join(terms)}")
 
     def emit_fault_estimate(self, w: CodeWriter, dims: Dims) -> None:
         n, m, p, L = dims.n, dims.m, dims.p, dims.L
         at, h = w.at, Names.h
-        w.comment("UIO: the exact x̂ = ζ + H y, then the fault from y'_e")
-        self._emit_xhat(w, dims, lambda j: at(Names.y, j))
+        w.comment("UIO: the fault from y'_e and x̂")
         M, res = w.work("uio_M", (p, m)), w.work("uio_r", p)
         if self.predictor == "ts":
             CA = w.param("uio_CA", np.einsum("pn,ink->ipk", self._st.C, self.model.A))
@@ -364,10 +345,6 @@ class UnknownInputObserver(FilteredDerivatives, Estimator):
     def emit_dynamics(self, w: CodeWriter, dims: Dims) -> None:
         n, p, L = dims.n, dims.p, dims.L
         at, h, xs, dxs, y = w.at, Names.h, Names.xs, Names.dxs, Names.y
-        tau_y = at(w.param("uio_tau_y", [self.tau_y]), 0)
-        w.comment("UIO output lag psi' = (y - psi) / tau_y")
-        for j in range(p):
-            w.line(f"{at(dxs, n + j)} = ({at(y, j)} - {at(xs, n + j)}) / {tau_y}")
         if self.predictor == "ts":
             N, Lg = observer_matrices(self._st, self.gains)
             N, Lg = w.param("uio_N", N), w.param("uio_L", Lg)
