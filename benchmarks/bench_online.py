@@ -137,7 +137,8 @@ class GenericRunStep:
         self.s, self.last = s_last.copy(), (u, y, x)
         self.k += 1
         k = prep.kernel
-        return self.estimator.estimate(k.block(S[-1:], "xs"))[0], k.signal(R[-1:], "muhat")[0]
+        xhat = self.estimator.estimate_from(k.block(S[-1:], "xs"), k.signal(R[-1:], "y"))[0]
+        return xhat, k.signal(R[-1:], "muhat")[0]
 
 
 def one_pass(step, samples):
