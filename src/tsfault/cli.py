@@ -162,7 +162,12 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from tsfault.reproduction import reproduce
 
     rep = reproduce(
-        Path(args.out), cases=args.case, every=args.every, progress=_progress, jobs=args.jobs
+        Path(args.out),
+        cases=args.case,
+        every=args.every,
+        progress=_progress,
+        jobs=args.jobs,
+        bench=args.bench,
     )
     for m in rep.summary:
         status = m["status"] if not m["diverged"] else f"diverged at {m['diverged_at']:.4g} s"
@@ -174,6 +179,11 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     for c in rep.claims:
         print(f"[{c.verdict}] {c.source}: {c.claim}")
     print(f"\nwrote {rep.out / 'summary.json'} ({len(rep.summary)} cases) and {rep.report}")
+    if rep.bench is not None:
+        print(
+            f"bench: {rep.out / 'bench' / 'leaderboard.html'} ({len(rep.bench.rows)} rows, "
+            f"{rep.bench.wall_time_s:.1f} s wall)"
+        )
     return 0
 
 
@@ -414,6 +424,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         default=10,
         help="write every N-th sample to each trajectory.csv (default 10: 1 ms at dt = 1e-4)",
+    )
+    r.add_argument(
+        "--bench",
+        action="store_true",
+        help="also run tsfault bench on the paper's examples (OUT/bench/) and add its section "
+        "to the report (about 30 s more with an empty kernel cache)",
     )
     _add_jobs(r)
     r.set_defaults(fn=_cmd_reproduce)

@@ -446,11 +446,12 @@ def _cases_section(figures: Mapping[str, Iterable], summary: Sequence[Mapping[st
     return "\n".join(parts)
 
 
-def _nav(has_notes: bool, cases: Sequence[str]) -> str:
+def _nav(has_notes: bool, cases: Sequence[str], extra: Sequence[tuple[str, str]] = ()) -> str:
     links = [
         '<li><a href="#run">What was run</a></li>',
         '<li><a href="#claims">Claims</a></li>',
         '<li><a href="#metrics">Metrics</a></li>',
+        *(f'<li><a href="#{_e(a)}">{_e(label)}</a></li>' for a, label in extra),
         '<li><a href="#cases">Figures per case</a></li>',
     ]
     if has_notes:
@@ -471,6 +472,7 @@ def write_report(
     claims: Sequence[Claim],
     notes_markdown: str,
     meta: Mapping[str, Any],
+    sections: Sequence[tuple[str, str, str]] = (),
 ) -> Path:
     """Write one self-contained HTML report; return its path.
 
@@ -480,8 +482,10 @@ def write_report(
     figures but no metrics are shown after the others. ``claims``: :class:`Claim` values.
     ``notes_markdown``: the text of ``docs/paper-notes.md``, rendered by
     :func:`markdown_to_html`. ``meta``: what was run (version, date, settings), shown as a
-    key/value table. Raises :class:`~tsfault.errors.InvalidValueError` for a figure that
-    cannot be read or is not a PNG, or a claim that is not a :class:`Claim`.
+    key/value table. ``sections``: ``(anchor, title, html)`` of further sections, shown after
+    the metrics and linked from the contents; ``html`` must already be safe (escaped).
+    Raises :class:`~tsfault.errors.InvalidValueError` for a figure that cannot be read or is
+    not a PNG, or a claim that is not a :class:`Claim`.
     """
     summary = list(summary)
     claims = list(claims)
@@ -495,9 +499,10 @@ def write_report(
     notes_html = markdown_to_html(notes_markdown or "", heading_offset=2, id_prefix="note-")
     body = [
         _header(title, meta, summary, claims),
-        _nav(bool(notes_html), ordered),
+        _nav(bool(notes_html), ordered, [(a, t) for a, t, _h in sections]),
         _claims_section(claims),
         _metrics_section(summary, cases_with_figures),
+        *(h for _a, _t, h in sections),
         _cases_section(figures, summary),
     ]
     if notes_html:

@@ -18,6 +18,7 @@ from tsfault.claims import evaluate_claims
 from tsfault.io import write_json
 from tsfault.plotting import plot_fault_estimate, plot_state_errors, plot_states
 from tsfault.report import Claim, write_report
+from tsfault.report_bench import PAPER_BENCH_CASES, section, summary_record
 from tsfault.runner import parallel_map, run_setup, write_run
 
 UNITS = {
@@ -38,6 +39,7 @@ class Reproduction:
     claims: list[Claim]
     report: Path
     out: Path
+    bench: Any = None  # the BenchResult of ``bench=True``, else None
 
 
 def paper_notes() -> str:
@@ -112,12 +114,21 @@ def reproduce(
     every: int = 10,
     progress: Callable[[Iterable], Iterable] | None = None,
     jobs: int = 1,
+    bench: bool = False,
+    bench_cases: Sequence[str] = PAPER_BENCH_CASES,
+    bench_t_final: float | None = None,
 ) -> Reproduction:
     """Run ``cases`` (default: all), then write summary.json and report.html into ``out``.
 
     ``jobs > 1`` runs the cases in that many worker processes (forked after the first case has
     compiled or loaded the kernel, so no worker compiles it again); results are identical and
     in the same order.
+
+    ``bench = True`` also runs :func:`tsfault.bench.run_bench` on ``bench_cases`` (the paper's
+    examples; noise-free and with the paper's noise, one seed, ``jobs`` processes; horizon
+    ``bench_t_final`` if given), writes its leaderboard into ``out/bench/`` and adds the
+    section "Other estimators on the paper's examples" to the report. summary.json is then
+    ``{"cases": [...], "bench": {...}}`` instead of the list of case records.
     """
     out = Path(out)
     names = list(cases) if cases else [c.name for c in all_cases()]
@@ -128,7 +139,16 @@ def reproduce(
     )
     summary = [metrics for metrics, _figs in results]
     figures = {n: figs for n, (_m, figs) in zip(names, results, strict=True)}
-    write_json(summary, out / "summary.json")
+    board = None
+    if bench:
+        from tsfault.bench import run_bench, write_leaderboard
+
+        board = run_bench(bench_cases, seeds=1, jobs=jobs, t_final=bench_t_final, progress=progress)
+        paths = write_leaderboard(board, out / "bench")
+        files = {k: p.relative_to(out).as_posix() for k, p in paths.items()}
+        write_json({"cases": summary, "bench": summary_record(board, files)}, out / "summary.json")
+    else:
+        write_json(summary, out / "summary.json")
     claims = evaluate_claims({m["case"]: m for m in summary})
     report = write_report(
         out / "report.html",
@@ -145,6 +165,8 @@ def reproduce(
             "integration": "fixed-step RK4, dt = 1e-4 s, unless a case says otherwise",
             "evaluation window": "[4, 10] s",
             "trajectory.csv": f"every {every}-th sample",
+            "bench": "run (bench/)" if board is not None else "not run (--bench)",
         },
+        sections=[section(board)],
     )
-    return Reproduction(summary, claims, report, out)
+    return Reproduction(summary, claims, report, out, board)
