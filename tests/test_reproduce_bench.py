@@ -1,5 +1,5 @@
 """``tsfault reproduce --bench``: the bench's files under OUT/bench/, the report's section
-"Other estimators on the paper's examples" and the ``bench`` record of summary.json; without
+"Other estimators on the paper's examples" and bench/summary.json; without
 ``--bench``, a paragraph on how to get that section and the summary as before."""
 
 import json
@@ -44,8 +44,8 @@ def test_reproduce_with_bench_adds_the_section_and_the_files(tmp_path, monkeypat
     assert "tsfault reproduce --bench</code> to add it" not in page
 
     summary = json.loads((out / "summary.json").read_text())
-    assert [m["case"] for m in summary["cases"]] == ["ex1-luenberger"]
-    bench = summary["bench"]
+    assert [m["case"] for m in summary] == ["ex1-luenberger"]  # one shape, bench or not
+    bench = json.loads((out / "bench" / "summary.json").read_text())
     assert bench["files"]["html"] == "bench/leaderboard.html"
     assert [(c["case"], c["noise_power"]) for c in bench["cells"]] == [
         ("ex1-constant", 0.0),

@@ -113,8 +113,8 @@ def section(bench=None, *, link: str = "bench/leaderboard.html") -> tuple[str, s
 
 
 def summary_record(bench, files: dict[str, str]) -> dict[str, Any]:
-    """The ``bench`` record of ``summary.json``: the settings, the files (relative paths) and
-    each cell's ranking (the full rows are in ``leaderboard.json``, not repeated)."""
+    """``bench/summary.json``: the settings, the files (relative to the reproduction's folder)
+    and each cell's ranking (the full rows are in ``leaderboard.json``, not repeated)."""
     s = bench.settings
     return {
         "files": files,

@@ -127,8 +127,9 @@ def reproduce(
     ``bench = True`` also runs :func:`tsfault.bench.run_bench` on ``bench_cases`` (the paper's
     examples; noise-free and with the paper's noise, one seed, ``jobs`` processes; horizon
     ``bench_t_final`` if given), writes its leaderboard into ``out/bench/`` and adds the
-    section "Other estimators on the paper's examples" to the report. summary.json is then
-    ``{"cases": [...], "bench": {...}}`` instead of the list of case records.
+    section "Other estimators on the paper's examples" to the report, and the bench's
+    rankings to ``out/bench/summary.json`` (``out/summary.json`` keeps its one shape: the list
+    of case records).
     """
     out = Path(out)
     names = list(cases) if cases else [c.name for c in all_cases()]
@@ -146,9 +147,8 @@ def reproduce(
         board = run_bench(bench_cases, seeds=1, jobs=jobs, t_final=bench_t_final, progress=progress)
         paths = write_leaderboard(board, out / "bench")
         files = {k: p.relative_to(out).as_posix() for k, p in paths.items()}
-        write_json({"cases": summary, "bench": summary_record(board, files)}, out / "summary.json")
-    else:
-        write_json(summary, out / "summary.json")
+        write_json(summary_record(board, files), out / "bench" / "summary.json")
+    write_json(summary, out / "summary.json")
     claims = evaluate_claims({m["case"]: m for m in summary})
     report = write_report(
         out / "report.html",
