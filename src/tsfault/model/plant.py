@@ -14,7 +14,8 @@ adds it on chosen channels.
 Numeric evaluation here (:meth:`NonlinearPlant.rhs`, :meth:`NonlinearPlant.output`,
 :meth:`NonlinearPlant.jacobians`) is for Python-side use (tests, model construction, checks):
 ``sympy.lambdify(..., modules="math")`` on scalars, built once per instance and cached. The
-compiled time loop builds its own kernels from :meth:`NonlinearPlant.f_numeric`.
+compiled time loop inlines the tapes of :meth:`NonlinearPlant.f_tape` and
+:meth:`NonlinearPlant.h_tape` (:mod:`tsfault.sim.specialise`).
 """
 
 from __future__ import annotations

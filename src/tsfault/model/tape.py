@@ -1,10 +1,13 @@
-"""Compile sympy expressions into a flat instruction tape that a numba loop evaluates.
+"""Compile sympy expressions into a flat instruction tape: the intermediate form of every
+expression the simulator runs.
 
-Why a tape and not ``lambdify``: the simulator is one compiled kernel, cached on disk across
-processes (``numba.njit(cache=True)``). A plant, a controller or an inverse system given as sympy
-expressions becomes *data* for that kernel — an integer instruction array and a constant array —
-so a new plant costs no compilation at all, and nothing generated from user text is ever
-executed as Python code.
+A plant, a controller or an inverse system given as sympy expressions becomes a tape (an integer
+instruction array and a constant array, after common-subexpression elimination).
+:mod:`tsfault.model.codegen` turns a tape into straight-line numba source for the time loop of
+one setup, one assignment per instruction, with the constants as run-time parameters (so a plant
+with other parameter values reuses the compiled loop); :func:`tape_run` evaluates a tape
+directly, for Python-side use. Nothing generated from user text is executed as Python code: the
+source is built from opcodes and register numbers only.
 
 The tape is a register machine. Registers ``[0, n_in)`` hold the inputs, ``[n_in, n_in +
 n_const)`` the constants, the rest the temporaries. Every instruction is a row
