@@ -11,7 +11,6 @@ import pytest
 import sympy as sp
 from scipy.linalg import solve_continuous_are
 
-from tsfault.config import estimator as config_estimator
 from tsfault.config import load_config
 from tsfault.config.load import build_setup
 from tsfault.control.pdc import ExpressionController
@@ -34,21 +33,10 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 @pytest.fixture
-def ekf_kind(monkeypatch):
-    """Register kind "ekf" for the test (and make the configuration reader see it)."""
-    added = "ekf" not in registry._REGISTRY
-    if added:
-        registry.register(EKF)
-    if not hasattr(config_estimator, "estimator_keys"):  # a reader with import-time tables
-        if "ekf" not in config_estimator.KINDS:
-            monkeypatch.setattr(config_estimator, "KINDS", (*config_estimator.KINDS, "ekf"))
-            keys = (*config_estimator._COMMON, *EKF.parameters)
-            monkeypatch.setitem(config_estimator.ESTIMATOR_KEYS, "ekf", keys)
-    try:
-        yield
-    finally:
-        if added:
-            registry._REGISTRY.pop("ekf")
+def ekf_kind():
+    """The kind is built in: the registry and the TOML reader know it."""
+    assert registry.get(EKF.kind) is EKF
+    yield
 
 
 def _scenario(dt=1e-3, t_final=2.0):

@@ -13,7 +13,6 @@ import sympy as sp
 from scipy.linalg import expm
 
 from tsfault.config import ConfigError, load_config, run_config
-from tsfault.config import estimator as config_estimator
 from tsfault.design.fafe_lmi import design_fafe, invariant_zeros
 from tsfault.errors import InvalidValueError, NotApplicableError
 from tsfault.estimators import registry
@@ -37,20 +36,10 @@ F_GAIN = np.array([[1.0]])
 
 
 @pytest.fixture
-def registered(monkeypatch):
-    """FAFE registered for this test only (registry and the TOML reader's kind tables)."""
-    builtin = registry._REGISTRY.get(FAFE.kind) is FAFE
-    registry.register(FAFE)
-    if FAFE.kind not in config_estimator.KINDS:
-        monkeypatch.setattr(config_estimator, "KINDS", (*config_estimator.KINDS, FAFE.kind))
-    keys = (*config_estimator._COMMON, *FAFE.parameters)
-    monkeypatch.setitem(config_estimator.ESTIMATOR_KEYS, FAFE.kind, keys)
-    monkeypatch.setitem(config_estimator.KIND_TEXT, FAFE.kind, FAFE.description)
-    try:
-        yield FAFE
-    finally:
-        if not builtin:
-            registry._REGISTRY.pop(FAFE.kind)
+def registered():
+    """The kind is built in: the registry and the TOML reader know it."""
+    assert registry.get(FAFE.kind) is FAFE
+    yield FAFE
 
 
 def _scenario(method: str, dt: float, t_final: float = 0.5) -> Scenario:

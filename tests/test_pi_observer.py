@@ -33,20 +33,10 @@ LIN_MODEL = TSModel.linear(A_LIN, B_LIN, C_LIN, state_names=("x1", "x2"))
 
 
 @pytest.fixture
-def pi_kind(monkeypatch):
-    """Register kind "pi" for the test (registry.py lists it once it is merged); the TOML
-    reader's tables of kinds are computed at import, so they are patched too."""
-    import tsfault.config.estimator as cfg_est
-
-    registry.register(PIObserver)
-    monkeypatch.setattr(cfg_est, "KINDS", (*cfg_est.KINDS, "pi"))
-    keys = (*cfg_est._COMMON, *PIObserver.parameters)
-    monkeypatch.setattr(cfg_est, "ESTIMATOR_KEYS", {**cfg_est.ESTIMATOR_KEYS, "pi": keys})
-    monkeypatch.setattr(cfg_est, "KIND_TEXT", {**cfg_est.KIND_TEXT, "pi": PIObserver.description})
-    try:
-        yield PIObserver
-    finally:
-        registry._REGISTRY.pop("pi", None)
+def pi_kind():
+    """The kind is built in: the registry and the TOML reader know it."""
+    assert registry.get(PIObserver.kind) is PIObserver
+    yield PIObserver
 
 
 def _scenario(t_final=0.4, dt=1e-3, **kw):

@@ -12,7 +12,6 @@ import pytest
 import sympy as sp
 
 from tsfault.config import ConfigError, load_config, run_config
-from tsfault.config import estimator as config_estimator
 from tsfault.design.smo_eoi_lmi import design_smo_eoi
 from tsfault.errors import NotApplicableError
 from tsfault.estimators import registry
@@ -36,20 +35,10 @@ F_GAIN = np.array([[[1.0]]])
 
 
 @pytest.fixture
-def registered(monkeypatch):
-    """SMO-EOI registered for this test only (registry and the TOML reader's kind tables)."""
-    builtin = registry._REGISTRY.get(EOI.kind) is EOI
-    registry.register(EOI)
-    if EOI.kind not in config_estimator.KINDS:
-        monkeypatch.setattr(config_estimator, "KINDS", (*config_estimator.KINDS, EOI.kind))
-    keys = (*config_estimator._COMMON, *EOI.parameters)
-    monkeypatch.setitem(config_estimator.ESTIMATOR_KEYS, EOI.kind, keys)
-    monkeypatch.setitem(config_estimator.KIND_TEXT, EOI.kind, EOI.description)
-    try:
-        yield EOI
-    finally:
-        if not builtin:
-            registry._REGISTRY.pop(EOI.kind)
+def registered():
+    """The kind is built in: the registry and the TOML reader know it."""
+    assert registry.get(EOI.kind) is EOI
+    yield EOI
 
 
 def _scenario(dt: float, t_final: float = 0.5) -> Scenario:

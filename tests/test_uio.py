@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 import sympy as sp
 
-import tsfault.config.estimator as config_estimator
 from tsfault.config import ConfigError, load_config, run_config
 from tsfault.control.pdc import PDCController
 from tsfault.design.uio_lmi import design_uio_gains, uio_structure
@@ -33,20 +32,10 @@ KIND = UnknownInputObserver.kind
 
 
 @pytest.fixture
-def registered(monkeypatch):
-    """``kind = "uio"`` registered for the test (and known to the TOML reader, whose kind
-    list is read from the registry at import)."""
-    new = KIND not in registry._REGISTRY
-    registry.register(UnknownInputObserver)
-    if KIND not in config_estimator.KINDS:
-        monkeypatch.setattr(config_estimator, "KINDS", (*config_estimator.KINDS, KIND))
-        keys = (*config_estimator._COMMON, *UnknownInputObserver.parameters)
-        monkeypatch.setitem(config_estimator.ESTIMATOR_KEYS, KIND, keys)
-    try:
-        yield
-    finally:
-        if new:
-            registry._REGISTRY.pop(KIND)
+def registered():
+    """The kind is built in: the registry and the TOML reader know it."""
+    assert registry.get(UnknownInputObserver.kind) is UnknownInputObserver
+    yield
 
 
 # -- one-rule linear plants: (m, p) = (1, 2) (C H != I) and (2, 3) (least squares, Cholesky) --

@@ -35,18 +35,6 @@ def kinds() -> tuple[str, ...]:
     return ("none", *registry.kinds())
 
 
-def __getattr__(name: str):
-    """``KINDS``, ``ESTIMATOR_KEYS`` and ``KIND_TEXT`` as tables computed from the registry now
-    (the names of earlier versions of this module)."""
-    if name == "KINDS":
-        return kinds()
-    if name == "ESTIMATOR_KEYS":
-        return {k: estimator_keys(k) for k in kinds()}
-    if name == "KIND_TEXT":
-        return {k: registry.description(k) for k in registry.kinds()}
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 def estimator_keys(kind: str) -> tuple[str, ...]:
     """The keys ``[estimator]`` takes with ``kind``."""
     if kind == "none":
