@@ -41,6 +41,42 @@ def evaluate(t, t_step, s, pf, pi, sig):
     return ds, rec
 
 
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _stage_state(s, K, j, hj, st):
+    """``st`` = the state at which stage ``j`` evaluates: ``s`` (j = 0), else
+    ``s + hj K[j - 1]`` with ``hj = c_j dt``."""
+    if j == 0:
+        for q in range(s.shape[0]):
+            st[q] = s[q]
+    else:
+        for q in range(s.shape[0]):
+            st[q] = s[q] + hj * K[j - 1, q]
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _combine(s, K, dt, method):
+    """The step: ``s += dt K[0]`` (Euler, method 0) or the RK4 weights (method 1)."""
+    if method == 0:
+        for q in range(s.shape[0]):
+            s[q] += dt * K[0, q]
+    else:
+        for q in range(s.shape[0]):
+            s[q] += dt / 6.0 * (K[0, q] + 2.0 * K[1, q] + 2.0 * K[2, q] + K[3, q])
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _check(s, bound):
+    """``(status, q)``: 1 at the first non-finite component, 2 at the first beyond its bound,
+    else ``(0, -1)``."""
+    for q in range(s.shape[0]):
+        if not math.isfinite(s[q]):
+            return 1, q
+        if abs(s[q]) > bound[q]:
+            return 2, q
+    return 0, -1
+
+
+
 @numba.njit(cache=True, error_model="numpy")
 def run(s0, dt, n_steps, method, stride, bound, pf, pi, sig):
     """Integrate from ``s0``; returns ``(S, R, status, k_fail, i_fail, s_last)``.
@@ -68,13 +104,7 @@ def run(s0, dt, n_steps, method, stride, bound, pf, pi, sig):
     for k in range(n_steps + 1):
         t = k * dt
         for j in range(n_stages if k < n_steps else 1):
-            if j == 0:
-                for q in range(n_s):
-                    st[q] = s[q]
-            else:
-                hj = c_node[j] * dt
-                for q in range(n_s):
-                    st[q] = s[q] + hj * K[j - 1, q]
+            _stage_state(s, K, j, c_node[j] * dt, st)
             # every stage writes rec; the row is copied right after stage 0
             rhs(t + c_node[j] * dt, t, st, K[j], rec, pf, pi, wk, sig)
             if j == 0 and k % stride == 0:
@@ -85,21 +115,8 @@ def run(s0, dt, n_steps, method, stride, bound, pf, pi, sig):
                     R[row, q] = rec[q]
         if k == n_steps:
             break
-        if method == 0:
-            for q in range(n_s):
-                s[q] += dt * K[0, q]
-        else:
-            for q in range(n_s):
-                s[q] += dt / 6.0 * (K[0, q] + 2.0 * K[1, q] + 2.0 * K[2, q] + K[3, q])
-        for q in range(n_s):
-            if not math.isfinite(s[q]):
-                status = 1
-                i_fail = q
-                break
-            if abs(s[q]) > bound[q]:
-                status = 2
-                i_fail = q
-                break
+        _combine(s, K, dt, method)
+        status, i_fail = _check(s, bound)
         if status != 0:
             k_fail = k + 1
             break
@@ -167,27 +184,10 @@ def advance(s, DU, DY, DX, work, dt, method, bound, pf, pi, start, out):
         sig = DataSignals(0.0, dt, DU[0:2], DY[0:2], DX[0:2])
         t = 0.0
         for j in range(1 if method == 0 else 4):
-            if j == 0:
-                for q in range(n_s):
-                    st[q] = s[q]
-            else:
-                hj = c_node[j] * dt
-                for q in range(n_s):
-                    st[q] = s[q] + hj * K[j - 1, q]
+            _stage_state(s, K, j, c_node[j] * dt, st)
             rhs(t + c_node[j] * dt, t, st, K[j], rec, pf, pi, wk, sig)
-        if method == 0:
-            for q in range(n_s):
-                s[q] += dt * K[0, q]
-        else:
-            for q in range(n_s):
-                s[q] += dt / 6.0 * (K[0, q] + 2.0 * K[1, q] + 2.0 * K[2, q] + K[3, q])
-        for q in range(n_s):
-            if not math.isfinite(s[q]):
-                status = 1
-                break
-            if abs(s[q]) > bound[q]:
-                status = 2
-                break
+        _combine(s, K, dt, method)
+        status, _q = _check(s, bound)
         if status == 0:  # the record at the new sample
             t = dt
             rhs(t + c_node[0] * dt, t, s, K[0], rec, pf, pi, wk, sig)
