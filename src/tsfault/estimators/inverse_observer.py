@@ -85,8 +85,24 @@ def certificate_56(model: TSModel, gains, result, inverse: TSInverse | None = No
     return head + "\n" + (text if result is not None else "given gains:\n" + text)
 
 
+class Strategy2Gains:
+    """What both forms of strategy 2 share: the parameters, the LMI design for (56) and the
+    default tuning."""
+
+    parameters = TAU
+    design_options = LMI_DESIGN_OPTIONS
+
+    @classmethod
+    def design(cls, plant, model, params, options, *, label: str = "") -> Design:
+        return design_56(model, options, label)
+
+    @classmethod
+    def default(cls, plant, model, scenario):
+        return default_56(cls, plant, model)
+
+
 @dataclass(frozen=True)
-class TSInverseObserver(FilteredDerivatives, Estimator):
+class TSInverseObserver(Strategy2Gains, FilteredDerivatives, Estimator):
     """Strategy 2 in the T–S form (52)–(53); gains (L, n, p)."""
 
     model: TSModel
@@ -100,8 +116,6 @@ class TSInverseObserver(FilteredDerivatives, Estimator):
     tunables = ("gains", "tau")
     kind = "s2-ts"
     description = "strategy 2, T–S form (52)-(53)"
-    parameters = TAU
-    design_options = LMI_DESIGN_OPTIONS
 
     @classmethod
     def applies_to(cls, plant, model) -> str | None:
@@ -112,20 +126,12 @@ class TSInverseObserver(FilteredDerivatives, Estimator):
         return None
 
     @classmethod
-    def design(cls, plant, model, params, options, *, label: str = "") -> Design:
-        return design_56(model, options, label)
-
-    @classmethod
     def build(cls, plant, model, gains, *, name: str, premise_source: str, **params):
         derivative_fields(params)
         return cls(model, gains, premise_source=premise_source, name=name, **params)
 
     def certificate(self, result=None) -> str:
         return certificate_56(self.model, self.gains, result, self.inverse)
-
-    @classmethod
-    def default(cls, plant, model, scenario):
-        return default_56(cls, plant, model)
 
     def __post_init__(self) -> None:
         init_observer(self, with_tau=True)
@@ -142,7 +148,7 @@ class TSInverseObserver(FilteredDerivatives, Estimator):
 
 
 @dataclass(frozen=True)
-class NonlinearInverseObserver(FilteredDerivatives, Estimator):
+class NonlinearInverseObserver(Strategy2Gains, FilteredDerivatives, Estimator):
     """Strategy 2 in the nonlinear form of Remark 4.
 
     ``model`` supplies the weights ``h_i`` that blend the gains (L, n, p); ``plant`` supplies
@@ -161,25 +167,15 @@ class NonlinearInverseObserver(FilteredDerivatives, Estimator):
     tunables = ("gains", "tau")
     kind = "s2"
     description = "strategy 2, nonlinear form (Remark 4)"
-    parameters = TAU
-    design_options = LMI_DESIGN_OPTIONS
-
-    @classmethod
-    def design(cls, plant, model, params, options, *, label: str = "") -> Design:
-        return design_56(model, options, label)
 
     @classmethod
     def build(cls, plant, model, gains, *, name: str, premise_source: str, **params):
-        derivative_fields(params)
         """Raises NotApplicableError (from the nonlinear inverse) if the plant has none."""
+        derivative_fields(params)
         return cls(plant, model, gains, premise_source=premise_source, name=name, **params)
 
     def certificate(self, result=None) -> str:
         return certificate_56(self.model, self.gains, result)
-
-    @classmethod
-    def default(cls, plant, model, scenario):
-        return default_56(cls, plant, model)
 
     def __post_init__(self) -> None:
         init_observer(self, with_tau=True)
