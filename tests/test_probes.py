@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from tsfault import cli
+from tsfault.cli import cases as cases_command
 from tsfault.cli import main
 from tsfault.errors import ConfigError, InvalidValueError
 from tsfault.sim.simulate import Scenario
@@ -122,9 +122,9 @@ def test_foreign_exceptions_are_converted(capsys, monkeypatch):
         (OverflowError("int too large"), "too large"),
     ]
     for exc, match in cases:
-        monkeypatch.setattr(cli, "_cmd_cases", boom(exc))
+        monkeypatch.setattr(cases_command, "run", boom(exc))
         _fails(capsys, ["cases"], match)
-    monkeypatch.setattr(cli, "_cmd_cases", boom(RuntimeError("a bug")))
+    monkeypatch.setattr(cases_command, "run", boom(RuntimeError("a bug")))
     assert main(["cases"]) == 1
     err = capsys.readouterr().err
     assert "internal error: RuntimeError: a bug (run again with --debug" in err
@@ -228,8 +228,8 @@ def test_reproduce_exits_0_for_the_divergences_it_finds(capsys, tmp_path, monkey
     assert get_case("ex1-constant-s1-paper").diverges
     assert main(argv) == 0
     assert "diverged as the reproduction finds they do" in capsys.readouterr().err
-    from tsfault import cli
+    from tsfault.cli.reproduce import status_of
 
     summary = [{"case": "ex1-constant-s1-paper", "diverged": True},
                {"case": "ex2-s2", "diverged": True}]  # fmt: skip
-    assert cli._reproduce_status(summary) == 3
+    assert status_of(summary) == 3

@@ -1,0 +1,112 @@
+"""The ``tsfault`` parser and its error boundary: :func:`main` parses the command line, runs
+the command and turns every failure into one line and an exit status
+(:mod:`tsfault.boundary`)."""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import gc
+import os
+import sys
+import textwrap
+import traceback
+
+from tsfault import __version__
+from tsfault.boundary import ERROR, EXIT_STATUS_HELP, as_tsfault_error, exit_status
+from tsfault.cli import bench, cases, design, detect, estimate, reproduce, simulate, studies
+from tsfault.cli.argtypes import max_memory
+
+#: The command modules, in the order of ``tsfault --help``: each registers its parsers
+#: (``register``) and names the examples of each command's ``--help`` (``EXAMPLES``).
+COMMANDS = (cases, simulate, estimate, design, studies, bench, detect, reproduce)
+
+#: Examples shown at the end of each command's ``--help``.
+EXAMPLES: dict[str, tuple[str, ...]] = {k: v for m in COMMANDS for k, v in m.EXAMPLES.items()}
+
+#: The exit statuses, wrapped for a raw (preformatted) epilog.
+_EXIT_STATUS_TEXT = textwrap.fill(EXIT_STATUS_HELP, 78)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of ``tsfault``: the global options, then one subparser per command."""
+    p = argparse.ArgumentParser(
+        prog="tsfault",
+        description="Actuator fault estimation with Takagi–Sugeno fuzzy models.",
+        epilog="examples:\n  tsfault cases\n  tsfault simulate ex2-s2 --out out/ex2\n"
+        "  tsfault reproduce --out out/reproduce\n\n'tsfault COMMAND --help' for each command.\n\n"
+        + _EXIT_STATUS_TEXT,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--version", action="version", version=f"tsfault {__version__}")
+    p.add_argument(
+        "--debug", action="store_true", help="print the traceback of an error (for a bug report)"
+    )
+    p.add_argument(
+        "--max-memory",
+        type=max_memory,
+        metavar="SIZE",
+        help="refuse a run whose arrays need more than SIZE (e.g. 512M, 16G; default 4G or "
+        "$TSFAULT_MAX_MEMORY), before it starts",
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+    # --debug is accepted after the command too (``tsfault simulate ... --debug``)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument(
+        "--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS
+    )
+    sub.add_parser = functools.partial(sub.add_parser, parents=[common], epilog=EXIT_STATUS_HELP)
+    for command in COMMANDS:
+        command.register(sub)
+    _add_examples(sub)
+    return p
+
+
+def _add_examples(sub) -> None:
+    """Each command's ``--help`` ends with its examples, then the exit statuses."""
+    for name, parser in sub.choices.items():
+        lines = EXAMPLES.get(name, ())
+        if lines:
+            examples = "examples:\n" + "\n".join(f"  {line}" for line in lines)
+            parser.epilog = f"{examples}\n\n{_EXIT_STATUS_TEXT}"
+            parser.formatter_class = argparse.RawDescriptionHelpFormatter
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command ``argv``; return its exit status (see :mod:`tsfault.boundary`)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    debug = getattr(args, "debug", False)
+    if args.max_memory:  # the environment carries it to worker processes
+        from tsfault.limits import ENV
+
+        os.environ[ENV] = args.max_memory
+    try:
+        return int(args.fn(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:  # e.g. `tsfault cases | head`
+        sys.stderr.close()
+        return 0
+    except Exception as exc:  # the error boundary: one line, a traceback only with --debug
+        if debug:
+            traceback.print_exc()
+        err = as_tsfault_error(exc)
+        if err is None:
+            print(
+                f"tsfault: internal error: {type(exc).__name__}: {exc}"
+                + ("" if debug else " (run again with --debug for the traceback)"),
+                file=sys.stderr,
+            )
+            return ERROR
+        print(f"tsfault: error: {err}", file=sys.stderr)
+        return exit_status(err)
+
+
+def entry() -> None:  # pragma: no cover - the console script
+    """``tsfault``: :func:`main`, then exit without a final sweep of the garbage collector over
+    the objects the run built (sympy and numba leave hundreds of thousands; the sweep would
+    cost a few tenths of a second of a short command)."""
+    code = main()
+    gc.freeze()
+    sys.exit(code)

@@ -1,0 +1,118 @@
+"""``tsfault bench``: every registered estimator side by side on the same cases."""
+
+from __future__ import annotations
+
+import argparse
+import textwrap
+
+from tsfault.cli.argtypes import float_list, positive_float, positive_int
+from tsfault.cli.options import add_jobs
+from tsfault.cli.output import diverged_status, fmt, out_dir, progress, recording
+
+EXAMPLES = {
+    "bench": (
+        "tsfault bench --out out/bench",
+        "tsfault bench --case ex2 --estimator s2 s1 --noise-power 0 1e-5 --seeds 5 --out out/b",
+    ),
+}
+
+
+def register(sub) -> None:
+    b = sub.add_parser(
+        "bench", help="every registered estimator side by side on the same cases (leaderboard)"
+    )
+    b.add_argument(
+        "--case",
+        action="extend",
+        nargs="+",
+        metavar="NAME|CONFIG",
+        help="bench alias (ex1-constant, ex1-timevarying, ex2, mass-spring-damper), built-in "
+        "case or .toml configuration (repeatable; default: the four aliases)",
+    )
+    b.add_argument(
+        "--estimator",
+        action="extend",
+        nargs="+",
+        metavar="KIND",
+        help="estimator kind (repeatable; default: every registered kind)",
+    )
+    b.add_argument(
+        "--noise-power",
+        type=float_list,
+        action="extend",
+        nargs="+",
+        metavar="P",
+        help="process-noise powers, for every case (default: each case noise-free and with "
+        "its own noise, the paper's for Examples 1 and 2)",
+    )
+    b.add_argument(
+        "--seeds", type=positive_int, default=1, help="noise realisations per noisy cell (1)"
+    )
+    add_jobs(b)
+    b.add_argument(
+        "--t-final", type=positive_float, metavar="S", help="horizon [s] (default: the cases')"
+    )
+    b.add_argument(
+        "--false-alarm-rate", type=positive_float, metavar="R",
+        help="also detect: |fault estimate| thresholds per cell for R false alarms per hour "
+        "(the detection columns; docs/detection.md)",
+    )  # fmt: skip
+    b.add_argument(
+        "--detection-runs", type=positive_int, default=200,
+        help="fault-free calibration runs per cell, and as many fresh ones for the rate (200)",
+    )  # fmt: skip
+    b.add_argument(
+        "--out", required=True, help="folder for leaderboard.csv, .json, .html and figures/"
+    )
+    b.set_defaults(fn=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tsfault.bench import run_bench, write_leaderboard
+
+    powers = [p for group in args.noise_power for p in group] if args.noise_power else None
+    detection = None
+    if args.false_alarm_rate is not None:
+        from tsfault.detection.study import DetectionSettings
+
+        detection = DetectionSettings(rate_per_h=args.false_alarm_rate, runs=args.detection_runs)
+    out = out_dir(args.out)
+    setup = {"command": "bench", "cases": args.case, "estimators": args.estimator}
+    setup |= {"noise_power": powers, "seeds": args.seeds, "t_final": args.t_final}
+    setup |= {"false_alarm_rate": args.false_alarm_rate, "detection_runs": args.detection_runs}
+    with recording(out, setup) as written:
+        bench = run_bench(
+            args.case,
+            kinds=args.estimator,
+            noise_powers=powers,
+            seeds=args.seeds,
+            jobs=args.jobs,
+            t_final=args.t_final,
+            progress=progress("bench", "tasks"),
+            detection=detection,
+        )
+        paths = write_leaderboard(bench, out)
+        written += paths.values()
+    _print_leaderboard(bench, detection is not None)
+    print(
+        f"wrote {paths['csv']}, {paths['json']} and {paths['html']} ({len(bench.rows)} rows, "
+        f"{bench.wall_time_s:.1f} s wall)"
+    )
+    rows = [{"diverged": r["status"] == "diverged"} for r in bench.rows]
+    return diverged_status(rows, "bench runs")
+
+
+def _print_leaderboard(bench, detection: bool) -> None:
+    from tsfault.bench_report import cells, detection_cells, summarise_cell
+
+    for case, power, rows in cells(bench.rows):
+        noise = "noise-free" if power == 0 else f"noise power {power:g}"
+        print(f"{case}, {noise}: fault RMSE max (worst channel), best first")
+        for e in summarise_cell(rows):
+            what = fmt(e["fault_rmse"]) if e["applicable"] else e["reason"]
+            best = "—" if e["fault_rmse_max"] is None else format(e["fault_rmse_max"], ".4g")
+            if detection:
+                delay, far, iso = detection_cells(e)
+                what = f"delay [s] {delay}, false alarms/h {far}, isolated {iso}; " + what
+            line = f"  {e['rank'] or '-':>2} {e['estimator']:<12} {best:<10} {e['status']:<14} "
+            print(line + textwrap.shorten(what, width=max(20, 118 - len(line))))

@@ -1,0 +1,22 @@
+"""``tsfault cases``: the built-in cases, one per line."""
+
+from __future__ import annotations
+
+import argparse
+
+EXAMPLES = {"cases": ("tsfault cases", "tsfault cases | grep ex2")}
+
+
+def register(sub) -> None:
+    c = sub.add_parser("cases", help="list the built-in cases")
+    c.set_defaults(fn=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tsfault.cases import all_cases
+
+    cases = all_cases()
+    width = max(len(c.name) for c in cases)
+    for c in cases:
+        print(f"{c.name:<{width}}  {c.description}")
+    return 0

@@ -1,0 +1,147 @@
+"""What the commands print and where they write: the ``--out`` folder, a study's manifest and
+store, the metrics on stdout, the progress of a study, and the exit status of runs that
+diverged."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+from pathlib import Path
+
+from tsfault import __version__
+from tsfault.boundary import DIVERGED
+from tsfault.errors import UsageError
+
+
+def out_dir(text: str | None) -> Path | None:
+    """The ``--out`` folder, refused before any work if it cannot be written."""
+    from tsfault.files import check_output_dir
+
+    return None if not text else check_output_dir(Path(text), option="--out")
+
+
+def recording(out: Path | None, setup: dict):
+    """The manifest of a study's folder (:func:`tsfault.run_folder.recording`), if any."""
+    from tsfault.run_folder import recording as folder_recording
+
+    return contextlib.nullcontext([]) if out is None else folder_recording(out, setup)
+
+
+def store(args: argparse.Namespace, out: Path | None, setup: dict):
+    """The store of a study's finished runs, ``OUT/runs.sqlite`` (``--resume``: kept)."""
+    if out is None:
+        if args.resume:
+            raise UsageError("--resume needs --out: the folder of the study to continue")
+        return contextlib.nullcontext(None)
+    from tsfault.study_store import StudyStore
+
+    return StudyStore(out, {**setup, "tsfault": __version__}, resume=args.resume)
+
+
+def diverged_status(rows: list[dict], what: str) -> int:
+    """:data:`DIVERGED` (and a line on stderr) if any of ``rows`` diverged, else 0."""
+    bad = [r for r in rows if r.get("diverged")]
+    if not bad:
+        return 0
+    head = "the run diverged" if len(rows) == 1 else f"{len(bad)} of {len(rows)} {what} diverged"
+    print(f"tsfault: {head} (exit status {DIVERGED})", file=sys.stderr)
+    return DIVERGED
+
+
+def report(metrics: dict, out: Path | None, every: int | None, *, as_json: bool) -> None:
+    """The metrics on stdout (as JSON with ``--json``), then what was written (on stderr with
+    ``--json``, so that stdout is the JSON alone)."""
+    from tsfault.io import MAX_ROWS, default_every, json_text
+
+    if as_json:
+        sys.stdout.write(json_text(metrics))
+    else:
+        print_metrics(metrics)
+    if out is None:
+        return
+    samples = int(metrics.get("steps", 0)) + 1
+    stride = every if every is not None else default_every(samples)
+    rows = -(-samples // stride)
+    if stride == 1:
+        how = f"all {samples} samples"
+    else:
+        how = f"{rows} rows, one sample in {stride} of {samples}"
+        if every is None:
+            how += f"; at most {MAX_ROWS} rows by default, --every 1 writes all"
+    print(
+        f"wrote {out / 'metrics.json'} and {out / 'trajectory.csv'} ({how})",
+        file=sys.stderr if as_json else sys.stdout,
+    )
+
+
+def wrote(paths, *, as_json: bool) -> None:
+    """Say which figures were written (on stderr with ``--json``)."""
+    print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr if as_json else sys.stdout)
+
+
+def fmt(values) -> str:
+    """A per-channel list in four significant digits, ``—`` for what is missing."""
+    if values is None:
+        return "—"
+    return "[" + ", ".join("—" if v is None else f"{v:.4g}" for v in values) + "]"
+
+
+def print_metrics(m: dict) -> None:
+    """The metrics of one run, as a few aligned lines."""
+    print(
+        f"case {m['case']}: estimator {m['estimator']}, {m['steps']} steps of {m['dt']:g} s "
+        f"({m['method']}), {m['wall_time_s']:.3f} s wall"
+    )
+    print(f"  status      {m['status']}{(': ' + m['message']) if m['message'] else ''}")
+    w = m["eval_window"]
+    print(f"  window      [{w[0]:g}, {w[1]:g}] s")
+    print(
+        f"  fault rmse  {fmt(m['fault_rmse'])}   bias {fmt(m['fault_bias'])}   "
+        f"max |err| {fmt(m['fault_max_abs_error'])}"
+    )
+    print(f"  state rmse  {fmt(m['state_rmse'])}")
+    if m.get("ftc") is not None:
+        _print_ftc(m["ftc"])
+
+
+def _print_ftc(f: dict) -> None:
+    print(
+        f"  ftc ({f['mode']}, tau {f['tau_s']:g} s), tracking rmse of {f['error']} on "
+        f"{', '.join(f['outputs'])}: fault-free {fmt(f['tracking_rmse_fault_free'])}, "
+        f"uncompensated {fmt(f['tracking_rmse_uncompensated'])}, compensated "
+        f"{fmt(f['tracking_rmse_compensated'])} ({f['status_compensated']})"
+    )
+    a = f.get("alarm")
+    if a is not None:
+        on = ["never" if v is None else f"{v:.4g} s" for v in f["switch_on_s"]]
+        print(
+            f"  ftc alarm   |μ̂| > {fmt(a['threshold'])} for {a['hold_s']:g} s from "
+            f"{a['arm_s']:g} s ({a['method']}); compensation on at {', '.join(on)}"
+        )
+
+
+def progress(desc: str, unit: str):
+    """The progress of a study of ``unit`` (runs, cases, cells): a bar on a terminal, else one
+    line per finished item on stderr (``montecarlo: 3/200 runs``). The study advances it once
+    per finished item (see :func:`tsfault.parallel.parallel_map`), so it ends at N/N."""
+
+    def wrap(items):
+        total = len(items)
+        bar = None
+        if sys.stderr.isatty():
+            from tqdm import tqdm
+
+            bar = tqdm(total=total, desc=desc, unit=unit.rstrip("s"), file=sys.stderr)
+        try:
+            for done, item in enumerate(items, start=1):
+                if bar is not None:
+                    bar.update(1)
+                else:
+                    print(f"{desc}: {done}/{total} {unit}", file=sys.stderr, flush=True)
+                yield item
+        finally:
+            if bar is not None:
+                bar.close()
+
+    return wrap

@@ -1,0 +1,124 @@
+"""``tsfault sweep`` and ``tsfault montecarlo``: studies over many runs of one case."""
+
+from __future__ import annotations
+
+import argparse
+
+from tsfault.cli.argtypes import float_list, name_value, nonnegative_float, positive_int, seed
+from tsfault.cli.options import TARGET_HELP, add_jobs, add_resume
+from tsfault.cli.output import diverged_status, fmt, out_dir, progress, recording, store
+
+EXAMPLES = {
+    "sweep": ("tsfault sweep ex2-s2 --noise-power 0,1e-5,1e-3 --tau 0.001,0.005,0.02 --seeds 3",),
+    "montecarlo": (
+        "tsfault montecarlo ex1-constant-s2-noise --runs 200 --x0-spread 0.05 --out out/mc",
+        "tsfault montecarlo ex2-s2 --runs 100 --param-spread m2=0.1",
+    ),
+}
+
+
+def register(sub) -> None:
+    w = sub.add_parser("sweep", help="fault RMSE over a grid of noise power and filter tau")
+    w.add_argument("case", help=TARGET_HELP)
+    w.add_argument(
+        "--noise-power",
+        type=float_list,
+        default=[0.0, 1e-5, 1e-3],
+        help="comma-separated noise powers (default 0,1e-5,1e-3)",
+    )
+    w.add_argument(
+        "--tau",
+        type=float_list,
+        default=[0.001, 0.005, 0.02],
+        help="comma-separated filter time constants [s] (default 0.001,0.005,0.02)",
+    )
+    w.add_argument("--seeds", type=positive_int, default=1, help="seeds per point (default 1)")
+    add_jobs(w)
+    w.add_argument("--out", help="folder for sweep.json (and runs.sqlite, the finished runs)")
+    add_resume(w)
+    w.set_defaults(fn=sweep)
+
+    mc = sub.add_parser("montecarlo", help="fault RMSE statistics over noise and x0 draws")
+    mc.add_argument("case", help=TARGET_HELP)
+    mc.add_argument("--runs", type=positive_int, default=100, help="number of runs (100)")
+    mc.add_argument("--noise-power", type=nonnegative_float, help="replace the case's noise")
+    mc.add_argument(
+        "--x0-spread",
+        type=nonnegative_float,
+        default=0.0,
+        help="draw x0 uniformly within +- this of the case's x0, in the units of each state "
+        "(default 0)",
+    )
+    mc.add_argument(
+        "--param-spread",
+        type=name_value,
+        action="append",
+        metavar="NAME=REL",
+        help="draw the plant parameter NAME within +- REL of nominal (repeatable); the "
+        "estimator keeps the nominal model",
+    )
+    mc.add_argument("--seed", type=seed, default=0, help="seed of the draws (default 0)")
+    add_jobs(mc)
+    mc.add_argument("--out", help="folder for montecarlo.json (and runs.sqlite, the finished runs)")
+    add_resume(mc)
+    mc.set_defaults(fn=montecarlo)
+
+
+def sweep(args: argparse.Namespace) -> int:
+    from tsfault.io import write_json
+    from tsfault.studies import grid_table, noise_tau_grid
+
+    out = out_dir(args.out)
+    setup = {"command": "sweep", "case": args.case, "noise_power": args.noise_power}
+    setup |= {"tau": args.tau, "seeds": args.seeds}
+    with store(args, out, setup) as runs, recording(out, setup) as written:
+        rows = noise_tau_grid(
+            args.case,
+            noise_powers=args.noise_power,
+            taus=args.tau,
+            seeds=range(args.seeds),
+            jobs=args.jobs,
+            progress=progress("sweep", "runs"),
+            store=runs,
+        )
+        if out is not None:
+            written.append(write_json(rows, out / "sweep.json"))
+    lo, hi = rows[0]["eval_window"]
+    print(f"case {args.case}: fault RMSE on [{lo:g}, {hi:g}] s (mean over {args.seeds} seed(s))")
+    print(grid_table(rows))
+    if out is not None:
+        print(f"wrote {out / 'sweep.json'}")
+    return diverged_status(rows, "runs")
+
+
+def montecarlo(args: argparse.Namespace) -> int:
+    from tsfault.io import write_json
+    from tsfault.studies import mc_statistics, monte_carlo
+
+    out = out_dir(args.out)
+    spread = dict(args.param_spread or [])
+    setup = {"command": "montecarlo", "case": args.case, "runs": args.runs, "seed": args.seed}
+    setup |= {"noise_power": args.noise_power, "x0_spread": args.x0_spread, "spread": spread}
+    with store(args, out, setup) as runs, recording(out, setup) as written:
+        rows = monte_carlo(
+            args.case,
+            runs=args.runs,
+            noise_power=args.noise_power,
+            x0_spread=args.x0_spread,
+            param_spread=spread,
+            seed=args.seed,
+            jobs=args.jobs,
+            progress=progress("montecarlo", "runs"),
+            store=runs,
+        )
+        st = mc_statistics(rows)
+        if out is not None:
+            table = {"statistics": st, "runs": rows}
+            written.append(write_json(table, out / "montecarlo.json"))
+    print(f"case {args.case}: {st['runs']} runs, {st['diverged']} diverged")
+    if st["evaluated"]:
+        for key in ("mean", "std", "p5", "p50", "p95"):
+            print(f"  fault rmse {key:<4} {fmt(st.get('fault_rmse_' + key))}")
+    if out is not None:
+        print(f"wrote {out / 'montecarlo.json'} (the runs: {out / 'runs.sqlite'})")
+    return diverged_status(rows, "runs")
