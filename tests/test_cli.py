@@ -230,3 +230,22 @@ def test_help_has_examples_and_units(capsys):
         main(["simulate", "--help"])
     text = capsys.readouterr().out
     assert "fixed step [s]" in text and "horizon [s]" in text and "constant [s]" in text
+
+
+def test_every_command_has_examples_that_parse():
+    """Each command module's ``--help`` examples name a registered command and are accepted by
+    the parser (a renamed option would leave a stale example)."""
+    import shlex
+
+    from tsfault.cli import build_parser
+    from tsfault.cli.app import EXAMPLES
+
+    parser = build_parser()
+    commands = parser._subparsers._group_actions[0].choices
+    assert set(EXAMPLES) == set(commands)
+    for command, lines in EXAMPLES.items():
+        for line in lines:
+            argv = shlex.split(line.split("|")[0])[1:]
+            assert argv[0] == command, line
+            args = parser.parse_args(argv)
+            assert callable(args.fn), line
