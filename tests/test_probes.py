@@ -222,7 +222,7 @@ def test_a_command_that_fails_creates_no_folder(tmp_path, capsys):
 def test_reproduce_exits_0_for_the_divergences_it_finds(capsys, tmp_path, monkeypatch):
     """The published strategy-1 setting diverges: a finding of the reproduction, so reproduce
     exits 0 and names it; a case whose divergence is not a finding exits 3."""
-    from tsfault.cases import get_case
+    from tsfault.case_registry import get_case
 
     argv = ["reproduce", "--out", str(tmp_path), "--case", "ex1-constant-s1-paper"]
     assert get_case("ex1-constant-s1-paper").diverges

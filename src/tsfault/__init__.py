@@ -64,7 +64,7 @@ _API = {
     "SimulationResult": "tsfault.sim.result",
     "summarise": "tsfault.metrics",
     "build_case": "tsfault.cases",
-    "all_cases": "tsfault.cases",
+    "all_cases": "tsfault.case_registry",
     "load_config": "tsfault.config",
     "run_config": "tsfault.config",
     "reproduce": "tsfault.reproduction",

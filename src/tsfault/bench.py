@@ -142,7 +142,8 @@ def _state_feedback(controller):
 
 
 def _builtin_case(name: str, spec: str) -> BenchCase:
-    from tsfault.cases import NOISE_SAMPLE_TIME, build_case, get_case
+    from tsfault.case_registry import get_case
+    from tsfault.cases import NOISE_SAMPLE_TIME, build_case
     from tsfault.examples import paper_example1, paper_example2
 
     case = get_case(spec)
@@ -220,7 +221,7 @@ def resolve_case(spec: str, *, t_final: float | None = None) -> BenchCase:
             path = found
         case = _config_case(name, path)
     else:
-        from tsfault.cases import all_cases, unknown_name_message
+        from tsfault.case_registry import all_cases, unknown_name_message
 
         known = [*DEFAULT_CASES, *(c.name for c in all_cases())]
         if target not in known:

@@ -1,7 +1,7 @@
 """Built-in cases: the paper's examples wired into runnable scenarios.
 
-A case is a name, a one-line description and a builder that returns everything
-:func:`tsfault.sim.simulate.simulate` needs. The examples' numbers live in
+A case (its name and description are listed in :mod:`tsfault.case_registry`) is built
+here into everything :func:`tsfault.sim.simulate.simulate` needs. The examples' numbers live in
 :mod:`tsfault.examples`; this module only assembles them. Names:
 
 ``ex1-<fault>-<estimator>`` / ``ex2-<estimator>``, with ``-noise`` for the paper's
@@ -13,18 +13,17 @@ published observer gains; otherwise gains are designed for (56) (docs/paper-note
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Any
 
+from tsfault.case_registry import S1_VARIANTS, get_case
 from tsfault.control.pdc import ExpressionController, PDCController
 from tsfault.design.format import format_design
 from tsfault.design.observer_gains import DesignResult, check_gains, design_observer_gains
 from tsfault.design.smo_gains import check_theorem1, design_theorem1
-from tsfault.errors import DesignError, NotApplicableError, UnknownCaseError
-from tsfault.estimators import registry
+from tsfault.errors import DesignError, NotApplicableError
 from tsfault.estimators.inverse_observer import NonlinearInverseObserver, TSInverseObserver
 from tsfault.estimators.luenberger import TSLuenbergerObserver
 from tsfault.estimators.rsmo import SlidingModeObserver
@@ -63,58 +62,6 @@ class CaseSetup:
     design: Callable[[], str] | None = field(default=None, compare=False, repr=False)
     notes: dict[str, Any] = field(default_factory=dict)
     ftc: Any = None  # a tsfault.control.ftc.FTC: run the loop with fault compensation
-
-
-@dataclass(frozen=True)
-class Case:
-    name: str
-    description: str
-    build: Callable[[], CaseSetup]
-    example: int
-    #: the reproduction's finding is that this case diverges (the published strategy-1
-    #: setting; the T–S-form strategy 2 on Example 1's constant fault, which leaves the
-    #: region): ``tsfault reproduce`` reports it and does not exit 3 for it
-    diverges: bool = False
-
-
-_REGISTRY: dict[str, Case] = {}
-
-
-def register(
-    name: str,
-    description: str,
-    build: Callable[[], CaseSetup],
-    *,
-    example: int,
-    diverges: bool = False,
-):
-    if name in _REGISTRY:
-        raise ValueError(f"case {name!r} registered twice")
-    _REGISTRY[name] = Case(name, description, build, example, diverges)
-
-
-def all_cases() -> list[Case]:
-    _load()
-    return list(_REGISTRY.values())
-
-
-def get_case(name: str) -> Case:
-    """The registered case ``name``; an unknown name gets the closest names, not the list."""
-    _load()
-    if name not in _REGISTRY:
-        raise UnknownCaseError(unknown_name_message(f"case {name!r}", name, _REGISTRY))
-    return _REGISTRY[name]
-
-
-def unknown_name_message(what: str, name: str, known) -> str:
-    """``"unknown case 'ex2-s3'; did you mean 'ex2-s2' or 'ex2-s2-ts'? ..."``: the closest
-    of ``known`` (difflib), or how many there are and where they are listed."""
-    close = difflib.get_close_matches(name, sorted(known), n=3, cutoff=0.6)
-    hint = "`tsfault cases` lists the built-in cases; a configuration is a .toml file"
-    if close:
-        names = " or ".join(repr(c) for c in close)
-        return f"unknown {what}; did you mean {names}? ({hint})"
-    return f"unknown {what}: not one of the {len(known)} built-in cases nor a file ({hint})"
 
 
 def build_case(
@@ -284,23 +231,8 @@ def _estimator(kind: str, example: int, plant, model, gains):
 # the cases
 # ------------------------------------------------------------------------------------------
 
-#: Strategy 1 variants. "s1-paper": (20)-(24), (34) and Example 1's parameters as published.
-#: "s1": the working variant; its two deviations, each necessary (docs/paper-notes.md): β = 0.5
-#: instead of 10 (the proof's reaching time needs 0 < β < 1; β = 10 overflows at the first
-#: step) and one blended observer instead of the local observers (20) summed by (34).
-S1_VARIANTS = (
-    "s1-paper",  # SlidingModeObserver.published: β = 10, the local observers
-    "s1",  # the defaults of SlidingModeObserver: β = 0.5, one blended observer
-)
 
-_KIND_TEXT = {
-    **{k: registry.description(k) for k in ("luenberger", "s2", "s2-ts")},
-    "s1-paper": "strategy 1 as published (RSMO (20)-(24), (34), β = 10)",
-    "s1": "strategy 1, working variant (β = 0.5, blended observer)",
-}
-
-
-def _ex1_setup(fault: str, kind: str, noise: bool, method: str = "rk4") -> CaseSetup:
+def ex1_setup(fault: str, kind: str, noise: bool, method: str = "rk4") -> CaseSetup:
     ex = _example(1)
     plant = ex.plant()
     model = ex.ts_model_published()
@@ -335,7 +267,7 @@ def _ex1_setup(fault: str, kind: str, noise: bool, method: str = "rk4") -> CaseS
     )
 
 
-def _ex2_setup(kind: str, paper_gains: bool, noise: bool, feedback: str) -> CaseSetup:
+def ex2_setup(kind: str, paper_gains: bool, noise: bool, feedback: str) -> CaseSetup:
     ex = _example(2)
     plant = ex.plant()
     model = ex.ts_model_published()
@@ -374,62 +306,4 @@ def _ex2_setup(kind: str, paper_gains: bool, noise: bool, feedback: str) -> Case
         xhat0=tuple(ex.XHAT0),
         design=report,
         notes={"gains": "paper" if designed is None else f"designed, alpha = {designed.alpha:g}"},
-    )
-
-
-def _load() -> None:
-    """Register the built-in cases (on first use, so importing tsfault stays cheap)."""
-    if _REGISTRY:
-        return
-    for noise in (False, True):
-        sfx, ntext = ("-noise", ", noise") if noise else ("", "")
-        register(
-            f"ex1-luenberger{sfx}",
-            f"Example 1, constant fault, {_KIND_TEXT['luenberger']}, paper K_i, PDC on x̂{ntext}",
-            lambda noise=noise: _ex1_setup("constant", "luenberger", noise),
-            example=1,
-        )
-        for fault, tag in (("constant", "constant"), ("time-varying", "timevarying")):
-            for kind in ("s1-paper", "s1", "s2", "s2-ts"):
-                register(
-                    f"ex1-{tag}-{kind}{sfx}",
-                    f"Example 1, {fault} fault, {_KIND_TEXT[kind]}, "
-                    f"{'paper K_i, F_i' if kind.startswith('s1') else 'designed gains'}{ntext}",
-                    lambda f=fault, k=kind, noise=noise: _ex1_setup(f, k, noise),
-                    example=1,
-                    diverges=kind == "s1-paper" or (kind == "s2-ts" and fault == "constant"),
-                )
-                if kind == "s1-paper" and not noise:
-                    register(
-                        f"ex1-{tag}-s1-paper-radau",
-                        f"Example 1, {fault} fault, {_KIND_TEXT[kind]}, integrated by the stiff "
-                        "Radau reference instead of fixed-step RK4",
-                        lambda f=fault: _ex1_setup(f, "s1-paper", False, "radau"),
-                        example=1,
-                    )
-    for noise in (False, True):
-        sfx, ntext = ("-noise", ", noise") if noise else ("", "")
-        register(
-            f"ex2-luenberger{sfx}",
-            f"Example 2, robot, {_KIND_TEXT['luenberger']}, paper L_i, backstepping on the "
-            f"measured x{ntext}",
-            lambda noise=noise: _ex2_setup("luenberger", True, noise, "state"),
-            example=2,
-        )
-        for kind in ("s2", "s2-ts"):
-            for paper in (False, True):
-                gtext = "paper L_i" if paper else "designed gains"
-                register(
-                    f"ex2-{kind}{'-paper-gains' if paper else ''}{sfx}",
-                    f"Example 2, robot, {_KIND_TEXT[kind]}, {gtext}, backstepping on x̂{ntext}",
-                    lambda k=kind, paper=paper, noise=noise: _ex2_setup(
-                        k, paper, noise, "estimate"
-                    ),
-                    example=2,
-                )
-    register(
-        "ex2-luenberger-xhat",
-        "Example 2 as ex2-luenberger but backstepping on x̂, which the unestimated fault biases",
-        lambda: _ex2_setup("luenberger", True, False, "estimate"),
-        example=2,
     )

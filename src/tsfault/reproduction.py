@@ -13,7 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from tsfault import __version__
-from tsfault.cases import all_cases, build_case, get_case
+from tsfault.case_registry import all_cases, get_case
+from tsfault.cases import build_case
 from tsfault.claims import evaluate_claims
 from tsfault.errors import RunFolderError
 from tsfault.io import write_json
@@ -82,7 +83,7 @@ FIGURES = {
 
 
 def case_figures(case, result, out: Path) -> list[tuple[Path, str]]:
-    """The figures of a paper case (``case``: its :class:`~tsfault.cases.Case`) in ``out``,
+    """The figures of a paper case (``case``: its :class:`~tsfault.case_registry.Case`) in ``out``,
     with their captions (:data:`FIGURES`)."""
     u = UNITS[case.example]
     title = case.name + "\n" + case.description  # wrapped by plotting.wrap_title

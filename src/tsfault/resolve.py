@@ -3,7 +3,7 @@
 Every command that runs something (``simulate``, ``run``, ``sweep``, ``montecarlo``,
 ``estimate``, ``design``, ``bench``) resolves its target here, so a TOML plant is accepted
 wherever a case name is, with the same overrides, and an unknown name gets the closest
-built-in names (:func:`tsfault.cases.unknown_name_message`), not a list of every case.
+built-in names (:func:`tsfault.case_registry.unknown_name_message`), not a list of every case.
 """
 
 from __future__ import annotations
@@ -11,7 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from tsfault.cases import Case, CaseSetup, build_case, get_case, override_setup
+from tsfault.case_registry import Case, get_case
+from tsfault.cases import CaseSetup, build_case, override_setup
 from tsfault.errors import ConfigError
 
 

@@ -16,7 +16,8 @@ import math
 from pathlib import Path
 from typing import Any
 
-from tsfault.cases import all_cases, build_case, get_case
+from tsfault.case_registry import all_cases, get_case
+from tsfault.cases import build_case
 from tsfault.runner import run_setup
 
 GOLDEN_PATH = Path(__file__).resolve().parent / "reproduce.json"

@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
 def status_of(summary: list[dict]) -> int:
     """0 when every case that diverged is one whose divergence is the reproduction's finding
     (``Case.diverges``: the published strategy-1 setting, …), else :data:`DIVERGED`."""
-    from tsfault.cases import get_case
+    from tsfault.case_registry import get_case
 
     def expected(name: str) -> bool:
         try:
