@@ -1,6 +1,9 @@
 """The command line, run in-process on short horizons."""
 
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -249,3 +252,14 @@ def test_every_command_has_examples_that_parse():
             assert argv[0] == command, line
             args = parser.parse_args(argv)
             assert callable(args.fn), line
+
+
+def test_json_is_utf8_whatever_the_locale():
+    """``--json`` prints "x̂" itself in UTF-8, not the escape ``x\\u0302``, even when Python's
+    stdout encoding is ASCII."""
+    env = {**os.environ, "PYTHONIOENCODING": "ascii"}
+    cmd = [sys.executable, "-m", "tsfault", "simulate", "ex2-luenberger-xhat", "--t-final", "0.2"]
+    out = subprocess.run([*cmd, "--json"], capture_output=True, env=env, check=True).stdout
+    assert b"\\u0302" not in out
+    assert "backstepping on x̂".encode() in out
+    assert json.loads(out.decode("utf-8"))["controller"] == "backstepping on x̂"

@@ -286,8 +286,9 @@ def _clean(value: Any) -> Any:
 
 
 def json_text(data: Any) -> str:
-    """``data`` as indented JSON (NaN and inf as ``null``, numpy values as numbers)."""
-    return json.dumps(_clean(data), indent=2, allow_nan=False) + "\n"
+    """``data`` as indented JSON (NaN and inf as ``null``, numpy values as numbers), with
+    non-ASCII characters as themselves (``"x̂"``, not ``"x\\u0302"``): write it as UTF-8."""
+    return json.dumps(_clean(data), indent=2, allow_nan=False, ensure_ascii=False) + "\n"
 
 
 def write_json(data: Any, path: Path) -> Path:

@@ -55,7 +55,7 @@ def report(metrics: dict, out: Path | None, every: int | None, *, as_json: bool)
     from tsfault.io import MAX_ROWS, default_every, json_text
 
     if as_json:
-        sys.stdout.write(json_text(metrics))
+        write_utf8(json_text(metrics))
     else:
         print_metrics(metrics)
     if out is None:
@@ -73,6 +73,18 @@ def report(metrics: dict, out: Path | None, every: int | None, *, as_json: bool)
         f"wrote {out / 'metrics.json'} and {out / 'trajectory.csv'} ({how})",
         file=sys.stderr if as_json else sys.stdout,
     )
+
+
+def write_utf8(text: str) -> None:
+    """``text`` on stdout as UTF-8 bytes, whatever the locale's encoding (JSON is UTF-8)."""
+    out = sys.stdout
+    buffer = getattr(out, "buffer", None)
+    if buffer is None:  # a text-only stream (e.g. io.StringIO): it takes the text as is
+        out.write(text)
+        return
+    out.flush()
+    buffer.write(text.encode("utf-8"))
+    buffer.flush()
 
 
 def wrote(paths, *, as_json: bool) -> None:
