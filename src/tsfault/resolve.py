@@ -14,6 +14,7 @@ from pathlib import Path
 from tsfault.case_registry import Case, get_case
 from tsfault.cases import CaseSetup, build_case, override_setup
 from tsfault.errors import ConfigError
+from tsfault.estimators.rsmo import SlidingModeObserver
 
 
 def is_config(spec: str | Path) -> bool:
@@ -72,7 +73,16 @@ class Target:
         head = f"case {self.name}: estimator {est}"
         if setup.design is None:
             return head + "\n  this case has no observer gains to design or check"
-        return head + "\n" + str(setup.design())
+        text = head + "\n" + str(setup.design())
+        est = setup.estimator
+        if isinstance(est, SlidingModeObserver):
+            from tsfault.design.advice import fault_bound, strategy1_text
+
+            bound, dt = fault_bound(setup.scenario), setup.scenario.dt
+            text += "\n" + strategy1_text(
+                est.model, est.gains, est.sliding, est.rho, fault_bound=bound, dt=dt
+            )
+        return text
 
 
 def resolve(spec: str | Path) -> Target:

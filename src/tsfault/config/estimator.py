@@ -25,6 +25,7 @@ from tsfault.estimators import registry
 from tsfault.estimators.base import Param
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.ts_model import TSModel
+from tsfault.sim.simulate import Scenario
 
 _COMMON = ("kind", "name", "gains", "design", "premise_source")
 
@@ -138,9 +139,17 @@ class BuiltEstimator:
 
 
 def build_estimator(
-    spec: EstimatorSpec, plant: NonlinearPlant, model: TSModel, sec: Section, name: str
+    spec: EstimatorSpec,
+    plant: NonlinearPlant,
+    model: TSModel,
+    sec: Section,
+    name: str,
+    *,
+    scenario: Scenario | None = None,
+    eval_window: tuple[float, float] | None = None,
 ) -> BuiltEstimator:
-    """The estimator of ``spec``: gains designed if asked, objects constructed."""
+    """The estimator of ``spec``: gains designed if asked, objects constructed. The report
+    (``tsfault design``) ends with :func:`design_advice` for ``scenario`` and ``eval_window``."""
     cls = registry.get(spec.kind)
     params = dict(spec.params)
     result = None
@@ -175,6 +184,43 @@ def build_estimator(
         ) from None
 
     def report() -> str:
-        return f"estimator {spec.name!r}: {cls.description}\n" + est.certificate(result)
+        text = f"estimator {spec.name!r}: {cls.description}\n" + est.certificate(result)
+        advice = design_advice(spec, plant, model, est, result, scenario, eval_window)
+        return "\n".join([text, *advice])
 
     return BuiltEstimator(est, note, report)
+
+
+def design_advice(spec, plant, model, est, result, scenario, eval_window) -> list[str]:
+    """The lines :mod:`tsfault.design.advice` adds to the design report: the decay rate a
+    design achieved, the α hint, and for strategy 1 the gains in TOML with a suggested ρ."""
+    from tsfault.design import advice
+
+    lines = []
+    decay = advice.decay_text(result)
+    if decay is not None:
+        lines.append(decay)
+        onset = advice.first_onset(scenario)
+        alpha = spec.design.get("alpha") if spec.design is not None else None
+        if spec.kind != "s1" and None not in (alpha, onset, eval_window):
+            rate = advice.slowest_rate(result)
+            T = eval_window[0] - onset
+            hint = advice.decay_hint(alpha, rate, T, lambda a: _feasible(spec, plant, model, a))
+            lines += [hint] if hint else []
+    if spec.kind == "s1":
+        bound = advice.fault_bound(scenario)
+        dt = scenario.dt if scenario is not None else 1e-4
+        lines.append(
+            advice.strategy1_text(model, est.gains, est.sliding, est.rho, fault_bound=bound, dt=dt)
+        )
+    return lines
+
+
+def _feasible(spec: EstimatorSpec, plant, model, alpha: float) -> bool:
+    """Whether the design of ``spec`` succeeds at decay rate ``alpha``."""
+    cls = registry.get(spec.kind)
+    try:
+        cls.design(plant, model, dict(spec.params), {**spec.design, "alpha": alpha}, label="hint")
+    except TsfaultError:
+        return False
+    return True

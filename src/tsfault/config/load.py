@@ -214,7 +214,15 @@ def build_setup(
         notes["units"] = dict(config.units)
     if config.estimator is not None:
         sec = Section({}, "[estimator]", config.file)
-        built = build_estimator(config.estimator, config.plant, config.model, sec, config.name)
+        built = build_estimator(
+            config.estimator,
+            config.plant,
+            config.model,
+            sec,
+            config.name,
+            scenario=base.scenario,
+            eval_window=base.eval_window,
+        )
         estimator = built.estimator
         report = built.report
         notes["gains"] = built.gains_note
