@@ -10,7 +10,9 @@ Models: :class:`NonlinearPlant`, :class:`TSModel`, :class:`Premise`, :class:`Fuz
 Inverse systems: :func:`ts_inverse`, :func:`nonlinear_inverse`, :func:`rank_CB`.
 Design: :func:`design_observer_gains`, :func:`check_gains`, :func:`check_theorem1`,
 :func:`design_theorem1`, :func:`design_relaxed`.
-Estimators and controllers: :class:`TSLuenbergerObserver`, :class:`SlidingModeObserver`
+Estimators and controllers (typed as :class:`Estimator`, the base class of every estimator,
+and :class:`Controller`, the protocol a controller meets): :class:`TSLuenbergerObserver`,
+:class:`SlidingModeObserver`
 (strategy 1), :class:`NonlinearInverseObserver`, :class:`TSInverseObserver` (strategy 2),
 :class:`PDCController`, :class:`ExpressionController`, :func:`backstepping_tracking_law`.
 Simulation: :class:`Scenario`, :func:`simulate`, :func:`simulate_stiff`,
@@ -50,6 +52,8 @@ _API = {
     "SlidingModeObserver": "tsfault.estimators.rsmo",
     "NonlinearInverseObserver": "tsfault.estimators.inverse_observer",
     "TSInverseObserver": "tsfault.estimators.inverse_observer",
+    "Estimator": "tsfault.estimators.base",
+    "Controller": "tsfault.control.base",
     "PDCController": "tsfault.control.pdc",
     "ExpressionController": "tsfault.control.pdc",
     "backstepping_tracking_law": "tsfault.control.backstepping",

@@ -55,6 +55,8 @@ class CaseSetup:
 
     plant: Any
     scenario: Scenario
+    # an Estimator and a Controller (see tsfault.control.base); Any because the callers
+    # dataclasses.replace() their fields, which mypy cannot check on the Estimator base class
     estimator: Any = None
     controller: Any = None
     xhat0: Any = None

@@ -37,6 +37,7 @@ from typing import Literal
 
 import numpy as np
 
+from tsfault.control.base import Controller
 from tsfault.errors import InvalidValueError
 from tsfault.estimators.base import Dims, Names
 from tsfault.model.codegen import CodeWriter
@@ -111,7 +112,7 @@ class Compensated:
     (s) the compensation filter's time constant.
     """
 
-    nominal: object
+    nominal: Controller
     mode: Literal["on", "at-detection"] = "on"
     threshold: tuple[float, ...] | None = None
     hold: float = 0.0

@@ -9,16 +9,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 import sympy as sp
 
+from tsfault.control.base import Feedback
 from tsfault.errors import ExpressionError, InvalidValueError, NotApplicableError, ShapeError
 from tsfault.model.codegen import CodeWriter
 from tsfault.model.tape import compile_tape
-
-Feedback = Literal["estimate", "state"]
 
 
 def _check_feedback(feedback: str) -> None:

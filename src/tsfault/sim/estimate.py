@@ -15,8 +15,10 @@ import time
 from dataclasses import replace
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from tsfault.errors import InvalidValueError, ShapeError
+from tsfault.estimators.base import Estimator
 from tsfault.model.plant import NonlinearPlant
 from tsfault.sim.premise_check import undefined_premise
 from tsfault.sim.result import SimulationResult
@@ -44,17 +46,17 @@ def _table(name: str, values, n_t: int, width: int) -> np.ndarray:
 
 def estimate_from_data(
     plant: NonlinearPlant,
-    estimator,
-    t,
-    u,
-    y,
+    estimator: Estimator,
+    t: ArrayLike,
+    u: ArrayLike,
+    y: ArrayLike,
     *,
-    x=None,
-    mu=None,
-    xhat0=None,
+    x: ArrayLike | None = None,
+    mu: ArrayLike | None = None,
+    xhat0: ArrayLike | None = None,
     method: str = "rk4",
     bound: float = 1e8,
-    premise_x=None,
+    premise_x: ArrayLike | None = None,
 ) -> SimulationResult:
     """Estimate ``x̂`` and ``μ̂`` from recorded ``u`` (n_t, m) and ``y`` (n_t, p) at times ``t``.
 
@@ -82,6 +84,7 @@ def estimate_from_data(
     U = _table("u", u, n_t, m)
     Y = _table("y", y, n_t, p)
     X = None if x is None else _table("x", x, n_t, n)
+    PX: np.ndarray | None
     if premise_x is not None:
         PX = np.ascontiguousarray(np.asarray(premise_x, dtype=float))
         if PX.shape != (n_t, n):

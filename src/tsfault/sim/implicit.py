@@ -17,9 +17,12 @@ import itertools
 import time
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
+from tsfault.control.base import Controller
 from tsfault.errors import InvalidValueError
+from tsfault.estimators.base import Estimator
 from tsfault.model.plant import NonlinearPlant
 from tsfault.sim.result import SimulationResult
 from tsfault.sim.runtime import STATUS_NONFINITE, STATUS_OK
@@ -32,9 +35,9 @@ def simulate_stiff(
     plant: NonlinearPlant,
     scenario: Scenario,
     *,
-    estimator=None,
-    controller=None,
-    xhat0=None,
+    estimator: Estimator | None = None,
+    controller: Controller | None = None,
+    xhat0: ArrayLike | None = None,
     method: str = "Radau",
     rtol: float = 1e-6,
     atol: float = 1e-8,
@@ -57,7 +60,7 @@ def simulate_stiff(
             "fault-tolerant control samples the fault estimate at each fixed step, which the "
             "stiff reference integrator does not take; use method = 'rk4' or 'euler'"
         )
-    if getattr(estimator, "sample_time", None) is not None:
+    if estimator is not None and getattr(estimator, "sample_time", None) is not None:
         raise InvalidValueError(
             f"estimator {estimator.name!r} has a discrete measurement update, which the stiff "
             "reference integrator does not run; use method = 'rk4' or 'euler'"

@@ -19,6 +19,7 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from tsfault.errors import InvalidValueError, ShapeError
 from tsfault.estimators.base import Estimator
@@ -41,7 +42,13 @@ class OnlineEstimator:
     """
 
     def __init__(
-        self, plant: NonlinearPlant, estimator, *, dt: float, xhat0=None, method: str = "rk4"
+        self,
+        plant: NonlinearPlant,
+        estimator: Estimator,
+        *,
+        dt: float,
+        xhat0: ArrayLike | None = None,
+        method: str = "rk4",
     ):
         if estimator is None:
             raise InvalidValueError("OnlineEstimator needs an estimator")

@@ -26,7 +26,7 @@ def premise_source(estimator) -> str:
     return getattr(estimator, "premise_source", "state")
 
 
-def undefined_premise(model, plant, x: Sequence[float]) -> str | None:
+def undefined_premise(model, plant, x: Sequence[float] | np.ndarray) -> str | None:
     """``"premise variable 'sqrt(x1)' is nan at x1 = -0.5, x2 = 0"``, or None when every
     premise variable of ``model`` is finite at the state ``x`` (or ``x`` is not finite)."""
     if model is None or model.n_rules <= 1:

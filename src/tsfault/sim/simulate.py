@@ -6,10 +6,12 @@ import math
 import time
 import warnings
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from tsfault.control.base import Controller
 from tsfault.errors import InvalidValueError, ShapeError
 from tsfault.estimators.base import Estimator
 from tsfault.limits import check_allocation
@@ -19,6 +21,9 @@ from tsfault.sim.result import SimulationResult
 from tsfault.sim.runtime import EULER, RK4, STATUS_NONFINITE, STATUS_OK
 from tsfault.sim.signals import FaultProfile, NoiseSpec, as_profile, noise_table
 from tsfault.sim.specialise import Kernel, specialise
+
+if TYPE_CHECKING:
+    from tsfault.model.ts_model import TSModel
 
 METHODS = {"euler": EULER, "rk4": RK4}
 #: ``"radau"``: the stiff reference integrator of :mod:`tsfault.sim.implicit` (noise-free only).
@@ -122,8 +127,8 @@ class Prepared:
 
     plant: NonlinearPlant
     scenario: Scenario
-    estimator: object
-    controller: object
+    estimator: Estimator | None
+    controller: Controller | None
     kernel: Kernel
     s0: np.ndarray
     bound: np.ndarray
@@ -157,13 +162,18 @@ class Prepared:
 
     def state_name(self, i: int) -> str:
         """Name of component ``i`` of the augmented state."""
-        blocks = self.kernel.states
-        if i < blocks["xs"].offset:
+        blocks, est = self.kernel.states, self.estimator
+        if i < blocks["xs"].offset or est is None:
             return f"state {self.plant.state_names[i]}"
         if i < blocks["xd"].offset:
-            return self.estimator.state_names(self.plant)[i - blocks["xs"].offset]
+            return est.state_names(self.plant)[i - blocks["xs"].offset]
         k = i - blocks["xd"].offset
-        return self.estimator.derivative.state_name(k, self.plant.n_outputs)
+        derivative = getattr(est, "derivative", None)
+        return (
+            f"derivative state {k}"
+            if derivative is None
+            else derivative.state_name(k, self.plant.n_outputs)
+        )
 
 
 class Signals(NamedTuple):
@@ -201,7 +211,7 @@ class Signals(NamedTuple):
         )  # fmt: skip
 
 
-def model_of(estimator, controller):
+def model_of(estimator: Estimator | None, controller: Controller | None) -> TSModel | None:
     """The T–S model whose premises give the weights: the estimator's, else the controller's."""
     model = getattr(estimator, "model", None)
     if model is None and controller is not None:
@@ -209,15 +219,21 @@ def model_of(estimator, controller):
     return model
 
 
-def check_setup(plant: NonlinearPlant, scenario: Scenario, estimator, controller) -> None:
+def check_setup(
+    plant: NonlinearPlant,
+    scenario: Scenario,
+    estimator: Estimator | None,
+    controller: Controller | None,
+) -> None:
     """Refuse a setup whose parts do not fit together (sizes, types, applicability)."""
     if len(scenario.x0) != plant.n_states:
         raise ShapeError(f"x0 has shape ({len(scenario.x0)},); expected ({plant.n_states},)")
     if estimator is not None and not isinstance(estimator, Estimator):
         raise TypeError(f"unsupported estimator {type(estimator).__name__}")
-    if controller is not None and not hasattr(controller, "emit"):
+    if controller is not None and not isinstance(controller, Controller):
         raise TypeError(f"unsupported controller {type(controller).__name__}")
-    if getattr(controller, "emit_after_fault_estimate", None) is not None and estimator is None:
+    compensates = getattr(controller, "emit_after_fault_estimate", None) is not None
+    if controller is not None and compensates and estimator is None:
         raise InvalidValueError(
             f"controller {controller.name!r} compensates the fault estimate: give an estimator"
         )
@@ -289,7 +305,13 @@ def check_size(kernel: Kernel, scenario: Scenario, n: int, p: int) -> int:
 
 
 def bind(
-    kernel: Kernel, plant: NonlinearPlant, scenario: Scenario, *, estimator, controller, xhat0
+    kernel: Kernel,
+    plant: NonlinearPlant,
+    scenario: Scenario,
+    *,
+    estimator: Estimator | None,
+    controller: Controller | None,
+    xhat0: ArrayLike | None,
 ) -> Prepared:
     """The run-time arrays of ``scenario`` for a compiled ``kernel`` of the same setup: initial
     augmented state, bound, fault and noise signals (drawn from the scenario's seed)."""
@@ -319,9 +341,9 @@ def prepare(
     plant: NonlinearPlant,
     scenario: Scenario,
     *,
-    estimator=None,
-    controller=None,
-    xhat0=None,
+    estimator: Estimator | None = None,
+    controller: Controller | None = None,
+    xhat0: ArrayLike | None = None,
     mode: str = "closed-loop",
 ) -> Prepared:
     """Validate, specialise and compile everything one run needs (see :func:`simulate`)."""
@@ -329,7 +351,7 @@ def prepare(
     model = model_of(estimator, controller)
     if mode == "closed-loop":
         start = scenario.x0 if premise_source(estimator) == "state" else xhat0
-        problem = None if start is None else undefined_premise(model, plant, start)
+        problem = None if start is None else undefined_premise(model, plant, np.ravel(start))
         if problem is not None:
             what = "x0" if premise_source(estimator) == "state" else "xhat0"
             raise InvalidValueError(
@@ -341,7 +363,12 @@ def prepare(
 
 
 def simulate(
-    plant: NonlinearPlant, scenario: Scenario, *, estimator=None, controller=None, xhat0=None
+    plant: NonlinearPlant,
+    scenario: Scenario,
+    *,
+    estimator: Estimator | None = None,
+    controller: Controller | None = None,
+    xhat0: ArrayLike | None = None,
 ) -> SimulationResult:
     """Simulate ``plant`` under ``scenario`` with an optional ``controller`` and ``estimator``.
 
@@ -400,7 +427,7 @@ def premise_cause(prep: Prepared, S, s_last) -> str:
     k = prep.kernel
     rows = [np.asarray(s_last, dtype=float)] + ([S[-1]] if len(S) else [])
     for s in rows:
-        if premise_source(prep.estimator) == "state":
+        if prep.estimator is None or premise_source(prep.estimator) == "state":
             x = k.block(s[None, :], "x")[0]
         else:
             xs = k.block(s[None, :], "xs")
@@ -469,7 +496,7 @@ def package(
             "names": {
                 "states": plant.state_names,
                 "inputs": plant.input_names,
-                "outputs": tuple(plant.output_names),
+                "outputs": tuple(plant.output_names or ()),
             },
         },
     )
