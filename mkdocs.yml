@@ -27,6 +27,8 @@ plugins:
             show_root_heading: true
             members_order: source
             filters: ["!^_"]
+            # the docstrings' Sphinx roles (:func:`...`) as links (docs/_ext/sphinx_roles.py)
+            extensions: [docs/_ext/sphinx_roles.py:SphinxRoles]
 nav:
   - Home: index.md
   - Tutorials:

@@ -1,10 +1,10 @@
 """What the simulation loop asks of a controller: the :class:`Controller` protocol.
 
 A controller is an immutable value that writes the source of ``u`` into the generated,
-compiled time loop (it is never called per step from Python). :class:`~tsfault.control.pdc.
-PDCController`, :class:`~tsfault.control.pdc.ExpressionController` and the fault-tolerant
-:class:`~tsfault.control.ftc.Compensated` implement it; a class of your own does by having the
-three members below (no base class needed).
+compiled time loop (it is never called per step from Python).
+:class:`~tsfault.control.pdc.PDCController`, :class:`~tsfault.control.pdc.ExpressionController`
+and the fault-tolerant :class:`~tsfault.control.ftc.Compensated` implement it; a class of your
+own does by having the three members below (no base class needed).
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ class Controller(Protocol):
     ----------
     name : str
         Shown in the metrics and reports.
-    feedback : ``"estimate"`` or ``"state"``
-        Whether ``x_fb`` is the estimate ``x̂`` or the true state ``x``.
+    feedback : str
+        ``"estimate"`` (``x_fb`` is the estimate ``x̂``) or ``"state"`` (the true state ``x``).
     """
 
     @property
