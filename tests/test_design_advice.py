@@ -85,6 +85,8 @@ def test_decay_hint_rule():
     hint = advice.decay_hint(0.5, 0.65, 1.0, lambda a: asked.append(a) or True)
     assert asked == [1.0]
     assert "alpha = 1 }" in hint and "0.52 of the error" in hint
+    early = advice.decay_hint(2.0, 5.0, -1.0, lambda a: True)  # window opens before the fault
+    assert "before the fault" in early and "alpha = 4 }" in early
 
 
 def test_design_prints_decay_and_the_hint_only_when_it_applies(tmp_path, capsys):

@@ -174,15 +174,19 @@ def decay_hint(
     left = math.exp(-rate * max(onset_to_window, 0.0))
     if left <= TRANSIENT_LEFT or not feasible(2 * alpha):
         return None
-    need = math.log(1 / TRANSIENT_LEFT) / onset_to_window if onset_to_window > 0 else math.inf
-    target = f"a rate >= {need:.2g} would leave 1 %" if math.isfinite(need) else "the window"
+    T = onset_to_window
+    if T > 0:
+        where = (
+            f"exp(-{rate:.3g} T) = {left:.2g} of the error is left when the evaluation window "
+            f"starts (T = {T:g} s after the first fault onset; a rate >= "
+            f"{math.log(1 / TRANSIENT_LEFT) / T:.2g} would leave 1 %)"
+        )
+    else:
+        where = "the evaluation window starts before the fault, so it holds the whole transient"
     return (
-        f"hint: alpha may limit accuracy: exp(-{rate:.3g} T) = {left:.2g} of the error is left "
-        f"when the evaluation window starts (T = {onset_to_window:g} s after the first fault "
-        f"onset; "
-        f"{target}), and the design at alpha = {2 * alpha:g} is feasible too. Try "
-        "design = { alpha = " + f"{2 * alpha:g}" + " }: faster decay, but larger gains amplify "
-        "noise (compare the runs)"
+        f"hint: alpha may limit accuracy: {where}, and the design at alpha = {2 * alpha:g} is "
+        "feasible too. Try design = { alpha = " + f"{2 * alpha:g}" + " }: faster decay, but "
+        "larger gains amplify noise (compare the runs)"
     )
 
 
