@@ -202,7 +202,7 @@ def design_advice(spec, plant, model, est, result, scenario, eval_window) -> lis
         lines.append(decay)
         onset = advice.first_onset(scenario)
         alpha = spec.design.get("alpha") if spec.design is not None else None
-        if spec.kind != "s1" and None not in (alpha, onset, eval_window):
+        if spec.kind != "s1" and alpha is not None and onset is not None and eval_window:
             rate = advice.slowest_rate(result)
             T = eval_window[0] - onset
             hint = advice.decay_hint(alpha, rate, T, lambda a: _feasible(spec, plant, model, a))
@@ -220,7 +220,8 @@ def _feasible(spec: EstimatorSpec, plant, model, alpha: float) -> bool:
     """Whether the design of ``spec`` succeeds at decay rate ``alpha``."""
     cls = registry.get(spec.kind)
     try:
-        cls.design(plant, model, dict(spec.params), {**spec.design, "alpha": alpha}, label="hint")
+        options = {**(spec.design or {}), "alpha": alpha}
+        cls.design(plant, model, dict(spec.params), options, label="hint")
     except TsfaultError:
         return False
     return True

@@ -157,8 +157,11 @@ class Estimator(ABC):
 
     @classmethod
     @abstractmethod
-    def design(cls, plant, model: TSModel, params: Mapping[str, Any], options) -> Design:
-        """Design gains (and any parameters the design fixes) by LMIs; raises DesignError."""
+    def design(
+        cls, plant, model: TSModel, params: Mapping[str, Any], options, *, label: str = ""
+    ) -> Design:
+        """Design gains (and any parameters the design fixes) by LMIs; raises DesignError.
+        ``label`` names the design in its messages (e.g. the configuration's name)."""
 
     @classmethod
     @abstractmethod
