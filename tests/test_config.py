@@ -434,7 +434,7 @@ def test_an_eval_window_past_t_final_is_refused(tmp_path):
 def test_check_warns_loudly_when_the_ts_model_is_far_from_the_plant():
     far = check_report(EXAMPLES / "dc_motor_s2.toml")  # Jacobian model, affine terms dropped
     assert "WARNING: the blended T–S model is far from the plant" in far
-    assert "drops the affine terms" in far
+    assert "DROPS the affine terms" in far and "set affine = true in [ts]" in far
     exact = check_report(EXAMPLES / "mass_spring_damper_s2.toml")  # exact sector model
     assert "WARNING: the blended" not in exact
 

@@ -8,18 +8,16 @@ from pathlib import Path
 import numpy as np
 
 from tsfault.config.load import Config, _as_config, build_setup
+from tsfault.config.model_error import model_error_lines
 from tsfault.control.pdc import ExpressionController, PDCController
 from tsfault.design.lmi import undetectable_modes
 from tsfault.errors import TsfaultError
 from tsfault.estimators import registry
 from tsfault.inverse.linear import ts_inverse
 from tsfault.inverse.nonlinear import nonlinear_inverse, rank_CB
-from tsfault.model.sector import check_sector_model
 from tsfault.sim.premise_check import output_states
 
 MAX_RULES_LISTED = 16
-#: Relative error of the blended T–S model against the plant above which check warns.
-MODEL_ERROR_WARNING = 0.1
 
 
 def _count(k: int, word: str) -> str:
@@ -59,27 +57,12 @@ def _model_lines(config: Config) -> list[str]:
         lines.append(f"    B(z) = {ts.sector.B_z.tolist()}")
         lines.append(f"    C(z) = {ts.sector.C_z.tolist()}")
     if ts.linearisation is not None:
-        lines.append("  Jacobian linearisation (dropped affine terms):")
+        kept = "kept as a_i" if ts.linearisation.kept else "dropped"
+        lines.append(f"  Jacobian linearisation (affine terms {kept}):")
         lines += ["    " + line for line in ts.linearisation.summary().splitlines()]
-    try:
-        chk = ts.sector_check or check_sector_model(model, config.plant)
-        lines.append(f"  {chk.summary()}")
-        if chk.max_relative_error > MODEL_ERROR_WARNING:
-            worst = ", ".join(f"{v:.4g}" for v in chk.worst_point)
-            lines.append(
-                f"  WARNING: the blended T–S model is far from the plant (relative error "
-                f"{chk.max_relative_error:.3g} > {MODEL_ERROR_WARNING:g}, worst at (x, u) = "
-                f"({worst})): designed gains and the estimators that run the T–S model (s2-ts, "
-                "luenberger, s1, pi, uio, ...) inherit it; the nonlinear s2 form uses the plant"
-                + (
-                    ". The Jacobian linearisation drops the affine terms listed above: "
-                    "more operating points, or the exact sector method, shrink it"
-                    if ts.linearisation is not None
-                    else ""
-                )
-            )
-    except TsfaultError as exc:
-        lines.append(f"  blended model vs plant: not computed ({exc})")
+    elif model.is_affine:
+        lines.append(f"  affine terms a_i: {np.array2string(model.affine, precision=4)}")
+    lines += model_error_lines(config)
     return lines
 
 

@@ -11,14 +11,17 @@
     Linearisation at one operating point per rule (:func:`~tsfault.model.local.
     jacobian_linearisation`): ``operating_points`` (L, n), default the rule centres (every
     premise variable a state, at the centre of its set; other states 0); ``operating_inputs``
-    (L, m), default 0. The dropped affine terms are reported.
+    (L, m), default 0. ``affine = true`` keeps each rule's constant term
+    ``a_i = f(x_i, u_i) - A_i x_i - B_i u_i`` (``x' = A_i x + B_i u + a_i``, our extension;
+    default false, the paper's form (3), which drops it); the terms are reported either way.
 ``sector``
     Sector nonlinearity (:func:`~tsfault.model.sector.sector_model`): exact on the declared
     region, ``2^k`` rules for ``k`` nonlinear terms; builds its own premise. ``terms``
     (optional, found automatically), ``A``, ``B``, ``C`` (optional matrices of strings in the
     term names), ``samples``, ``check_samples``.
 ``given``
-    The matrices ``A`` (L, n, n), ``B`` (L, n, m), ``C`` (L, p, n) or (p, n), as numbers.
+    The matrices ``A`` (L, n, n), ``B`` (L, n, m), ``C`` (L, p, n) or (p, n), as numbers, and
+    optionally the affine terms ``affine`` (L, n).
 
 All but ``sector`` need ``[[premise]]`` tables; ``rules`` (1-based set indices, (L, q))
 replaces the default full grid of rules.
@@ -44,9 +47,9 @@ METHODS = ("local", "jacobian", "sector", "given")
 _COMMON = ("method", "rules")
 TS_KEYS = {
     "local": (*_COMMON, "substitutions"),
-    "jacobian": (*_COMMON, "operating_points", "operating_inputs"),
+    "jacobian": (*_COMMON, "operating_points", "operating_inputs", "affine"),
     "sector": ("method", "terms", "A", "B", "C", "samples", "check_samples"),
-    "given": (*_COMMON, "A", "B", "C"),
+    "given": (*_COMMON, "A", "B", "C", "affine"),
 }
 TERM_KEYS = ("expression", "name", "bounds")
 #: A sector model whose blended form differs from the plant by more than this (relative) is
@@ -82,6 +85,13 @@ def _given(sec: Section, premise, plant: NonlinearPlant) -> TSModel:
             f"C has shape {c.shape}; expected ({L}, {p}, {n}) = (rules, outputs, states) or "
             f"({p}, {n}) for every rule"
         )
+    affine = None
+    if sec.has("affine"):
+        affine = sec.array("affine", hint=f"(rules, states) = ({L}, {n})")
+        if affine.shape != (L, n):
+            raise sec.fail(
+                f"affine has shape {affine.shape}; expected ({L}, {n}) = (rules, states)"
+            )
     return TSModel(
         a,
         b,
@@ -90,6 +100,7 @@ def _given(sec: Section, premise, plant: NonlinearPlant) -> TSModel:
         state_names=plant.state_names,
         input_names=plant.input_names,
         output_names=plant.output_names,
+        affine=affine,
     )
 
 
@@ -287,7 +298,12 @@ def parse_ts(
                     "(rules, inputs)"
                 )
         model, info = jacobian_linearisation(
-            plant, premise, pts, operating_inputs=inputs, name=f"{name} (Jacobian linearisation)"
+            plant,
+            premise,
+            pts,
+            operating_inputs=inputs,
+            name=f"{name} (Jacobian linearisation)",
+            affine=sec.boolean("affine", False),
         )
         return TSBuild(model, method, linearisation=info)
     except ConfigError:
@@ -297,13 +313,4 @@ def parse_ts(
 
 
 def _renamed(model: TSModel, name: str) -> TSModel:
-    return TSModel(
-        model.A,
-        model.B,
-        model.C,
-        model.premise,
-        name=name,
-        state_names=model.state_names,
-        input_names=model.input_names,
-        output_names=model.output_names,
-    )
+    return model.renamed(name)

@@ -14,6 +14,7 @@ from typing import Literal
 import numpy as np
 
 from tsfault.errors import InvalidValueError, ShapeError
+from tsfault.estimators.affine import emit_blended_constant
 from tsfault.estimators.base import Design, Dims, Estimator, Names, Param
 from tsfault.model.codegen import CodeWriter
 from tsfault.model.ts_model import TSModel
@@ -122,7 +123,8 @@ def check_text(A, C, gains, result) -> str:
 def emit_ts_observer(w: CodeWriter, dims: Dims, model: TSModel, gains, *, with_fault: bool):
     """Source of the T–S observer (52): ``xs' = Σ_i h_i [A_i xs + B_i v − K_i (ŷ − y)]``,
     ``ŷ = Σ_i h_i C_i xs``, with ``v = u + μ̂`` (``with_fault``) or ``u``; rules with
-    ``h_i = 0`` skipped."""
+    ``h_i = 0`` skipped; ``+ Σ_i h_i a_i`` for an affine model
+    (:mod:`tsfault.estimators.affine`)."""
     n, m, p, L = dims.n, dims.m, dims.p, dims.L
     A = w.param("obs_A", model.A)
     B = w.param("obs_B", model.B)
@@ -155,6 +157,9 @@ def emit_ts_observer(w: CodeWriter, dims: Dims, model: TSModel, gains, *, with_f
     w.line(f"                ai -= {at(K, 'i', 'r', 'jj')} * {at(innov, 'jj')}")
     w.line(f"            acc += {at(h, 'i')} * ai")
     w.line(f"    {at(Names.dxs, 'r')} = acc")
+    if model.is_affine:
+        w.comment("the affine local models' constant term Σ_i h_i a_i (cancels in the error)")
+        emit_blended_constant(w, dims, "obs_a", model.affine, Names.dxs)
 
 
 def emit_gain_injection(w: CodeWriter, dims: Dims, K: str, innov: str, fx: str) -> None:
@@ -219,4 +224,5 @@ class TSLuenbergerObserver(Estimator):
         A, B, C = self.model.blend(h)
         K = np.tensordot(np.asarray(h, float), self.gains, axes=1)
         xhat = np.asarray(xhat, float)
-        return A @ xhat + B @ np.atleast_1d(u) - K @ (C @ xhat - np.atleast_1d(y))
+        a = self.model.blend_affine(h)
+        return A @ xhat + B @ np.atleast_1d(u) + a - K @ (C @ xhat - np.atleast_1d(y))

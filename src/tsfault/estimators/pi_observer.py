@@ -7,7 +7,8 @@ come from the LMIs of :mod:`tsfault.design.pi_lmi` (``L_i = P⁻¹ W_i``). Two f
 * ``form = "nonlinear"`` (the default; the plant is known): the predictor of Remark 4 on the
   plant's own ``f`` and ``h``, ``x̂' = f(x̂, u + μ̂) + Σ h_i L_i^x (y − h(x̂))``,
   ``ξ̂' = S ξ̂ + Σ h_i L_i^ξ (y − h(x̂))``;
-* ``form = "ts"``: ``x̄̂' = Σ h_i [Ā_i x̄̂ + B̄_i u + L_i (y − Σ h_j C̄_j x̄̂)]``.
+* ``form = "ts"``: ``x̄̂' = Σ h_i [Ā_i x̄̂ + B̄_i u + L_i (y − Σ h_j C̄_j x̄̂)]`` (``+ [a_i; 0]``
+  for an affine model, :mod:`tsfault.estimators.affine`).
 
 Fault coordinates: ``"input"`` estimates ``f = μ`` itself (``Ā_i`` carries ``B_i H``);
 ``"acceleration"`` estimates ``φ = G μ``, the fault as it enters the ``m`` state rows ``R`` it
@@ -38,6 +39,7 @@ from tsfault.design.pi_lmi import (
     slowest_zero_rate,
 )
 from tsfault.errors import InvalidValueError, NotApplicableError, ShapeError
+from tsfault.estimators.affine import emit_blended_constant
 from tsfault.estimators.base import Design, Dims, Estimator, Names, Param
 from tsfault.estimators.luenberger import check_premise_source
 from tsfault.model.codegen import CodeWriter
@@ -424,6 +426,10 @@ class PIObserver(Estimator):
         w.line(f"                pi_ai += {at(Lg, 'i', 'r', 'jj')} * {at(e, 'jj')}")
         w.line(f"            pi_acc += {at(h, 'i')} * pi_ai")
         w.line(f"    {at(Names.dxs, 'r')} = pi_acc")
+        if self.model.is_affine:  # the x rows of the augmented model get a_i
+            ab = np.zeros((dims.L, N))
+            ab[:, :n] = self.model.affine
+            emit_blended_constant(w, dims, "pi_a", ab, Names.dxs)
 
 
 def emit_solve(w: CodeWriter, G: str, rhs: str, out: str, m: int) -> None:

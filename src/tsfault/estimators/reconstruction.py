@@ -1,8 +1,8 @@
 """Fault reconstructions: ``μ̂`` from the state estimate and the output derivatives.
 
 * :class:`TSInverseReconstruction` — the T–S inverse (53),
-  ``μ̂ = Σ_i h_i D_i^{-1} (y_e^{(r)} − Γ_i x̂) − u`` (with the typo of (53) corrected,
-  docs/paper-notes.md);
+  ``μ̂ = Σ_i h_i D_i^{-1} (y_e^{(r)} − Γ_i x̂ − e_i) − u`` (with the typo of (53) corrected,
+  docs/paper-notes.md; ``e_i`` the offset of an affine model, emitted only when non-zero);
 * :class:`NonlinearReconstruction` — the nonlinear inverse (40)/(46),
   ``μ̂ = g^{-1}(x̂, y, y_e', …, y_e^{(a)}) − u``, inlined from its expression tape.
 """
@@ -24,11 +24,13 @@ class TSInverseReconstruction(Reconstruction):
     inverse: TSInverse
 
     def emit(self, w: CodeWriter, dims: Dims) -> None:
-        """``μ̂ = Σ_i h_i D_i^{-1} (y_e^{(r)} − Γ_i x̂) − u``; rules with ``h_i = 0`` skipped."""
+        """``μ̂ = Σ_i h_i D_i^{-1} (y_e^{(r)} − Γ_i x̂ − e_i) − u``; rules with ``h_i = 0``
+        skipped, ``e_i`` only for an affine model."""
         inv = self.inverse
         n, m, p, L = dims.n, dims.m, dims.p, dims.L
         Dinv = w.param("rec_Dinv", inv.Dinv)
         Gam = w.param("rec_Gam", inv.Gamma)
+        off = w.param("rec_off", inv.offset) if inv.is_affine else None
         tmp = w.work("rec_tmp", p)
         at, h, mh = w.at, Names.h, Names.muhat
         w.comment("fault reconstruction, T–S inverse (53)")
@@ -40,6 +42,8 @@ class TSInverseReconstruction(Reconstruction):
             w.line(f"        acc = {at(Names.d, int(r), jj)}")
             w.line(f"        for b in range({n}):")
             w.line(f"            acc -= {at(Gam, 'i', jj, 'b')} * {at(Names.xe, 'b')}")
+            if off is not None:
+                w.line(f"        acc -= {at(off, 'i', jj)}")
             w.line(f"        {at(tmp, jj)} = acc")
         w.line(f"        for a in range({m}):")
         w.line("            acc = 0.0")

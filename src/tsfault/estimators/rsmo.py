@@ -30,6 +30,7 @@ import numba
 import numpy as np
 
 from tsfault.errors import InvalidValueError, NotApplicableError, ShapeError, TsfaultError
+from tsfault.estimators.affine import emit_blended_constant, emit_local_constant
 from tsfault.estimators.base import Design, Dims, Estimator, Names, Param
 from tsfault.estimators.derivative import (
     DERIVATIVE_PARAMS,
@@ -384,3 +385,9 @@ class SlidingModeObserver(FilteredDerivatives, Estimator):
         w.line(
             f"{fn}({', '.join(arrays)}, {', '.join(scal)}, {not self.local}, {', '.join(scratch)})"
         )
+        if m.is_affine:  # (20) with the affine local models: x_i = h_i x receives h_i a_i
+            w.comment("the affine local models' constant term (cancels in the error)")
+            if self.local:
+                emit_local_constant(w, dims, "smo_a", m.affine, Names.dxs)
+            else:
+                emit_blended_constant(w, dims, "smo_a", m.affine, Names.dxs)

@@ -4,7 +4,9 @@
 ``L_i = K_i (I − C H) + T A_i H``, ``H = R̄ (C R̄)^+``, ``T = I − H C``, ``R̄ = [B_1 … B_L]``
 (:mod:`tsfault.design.uio_lmi`): the fault does not enter the error ``x − x̂``. The fault is
 reconstructed from the output derivative ``ẏ_e`` of a derivative estimator (the filter (45)
-by default, order 1): ``μ̂ = (C B(z))^+ (ẏ_e − C A(z) x̂) − u`` (``predictor = "ts"``).
+by default, order 1): ``μ̂ = (C B(z))^+ (ẏ_e − C A(z) x̂) − u`` (``predictor = "ts"``); an
+affine model adds ``Σ h_i T a_i`` to ``ζ'`` and ``− C a(z)`` to the residual
+(:mod:`tsfault.estimators.affine`).
 
 ``predictor = "nonlinear"`` (where the plant allows it) replaces the T–S blend by the plant:
 ``ζ' = T f(x̂, u) − Σ_i h_i K_i (C x̂ − y)`` and ``μ̂ = (C G(x̂))^+ (ẏ_e − C f(x̂, u))`` with
@@ -34,6 +36,7 @@ from tsfault.design.uio_lmi import (
     uio_structure,
 )
 from tsfault.errors import InvalidValueError, NotApplicableError, ShapeError, TsfaultError
+from tsfault.estimators.affine import emit_blended_constant
 from tsfault.estimators.base import Design, Dims, Estimator, Names, Param
 from tsfault.estimators.derivative import (
     DERIVATIVE_PARAMS,
@@ -321,6 +324,9 @@ class UnknownInputObserver(FilteredDerivatives, Estimator):
             w.line(f"            {at(res, 'jj')} -= {at(h, 'i')} * acc")
             w.line(f"            for a in range({m}):")
             w.line(f"                {at(M, 'jj', 'a')} += {at(h, 'i')} * {at(CB, 'i', 'jj', 'a')}")
+            if self.model.is_affine:  # y' = C (A x + B v + a): the residual loses C a(z)
+                Ca = np.einsum("pn,in->ip", self._st.C, self.model.affine)
+                emit_blended_constant(w, dims, "uio_Ca", Ca, res, subtract=True)
             _emit_least_squares(w, M, res, m, p)
             for a in range(m):
                 w.line(f"{at(Names.muhat, a)} -= {at(Names.u, a)}")
@@ -360,6 +366,9 @@ class UnknownInputObserver(FilteredDerivatives, Estimator):
             w.line(f"                ai += {at(Lg, 'i', 'r', 'jj')} * {at(y, 'jj')}")
             w.line(f"            acc += {at(h, 'i')} * ai")
             w.line(f"    {at(dxs, 'r')} = acc")
+            if self.model.is_affine:  # zeta' gains T a(z); it cancels in the error
+                Ta = np.einsum("nk,ik->in", self._st.T, self.model.affine)
+                emit_blended_constant(w, dims, "uio_Ta", Ta, dxs)
             return
         T, K = w.param("uio_T", self._st.T), w.param("uio_K", self.gains)
         innov = w.work("uio_innov", p)

@@ -22,6 +22,16 @@ is the matrix that appears in the estimation error (56) when rule ``i`` of the o
 injects ``B_i mu_hat_i`` with its own estimate ``mu_hat_i = D_i^-1 (y_e^(r) - Γ_i x_hat) - u``
 (53) (with the corrected sign of the OCR typo in (53)); the fault estimate reported is the
 blend ``sum_i h_i mu_hat_i`` (:meth:`TSInverse.input_estimate`).
+
+Affine local models (our extension, :class:`~tsfault.model.ts_model.TSModel` ``affine``):
+for ``x' = A x + B v + a`` the derivatives below the relative degree gain constants,
+``y_j^(k) = C^j A^k x + C^j A^(k-1) a`` (k < r_j), and (49) becomes
+``y_j^(r_j) = C^j A^(r_j) x + C^j A^(r_j - 1) B v + C^j A^(r_j - 1) a``, so (50)-(51) read
+
+    y^(r) = Γ x + D v + e,     v = D^-1 (y^(r) - Γ x - e),     e_j = C^j A^(r_j - 1) a
+
+with the offset ``e`` per rule (:attr:`TSInverse.offset`). ``Ā_i`` of (56) is unchanged: the
+offset enters the plant's inverse and the estimate (53) alike and cancels in the error.
 """
 
 from __future__ import annotations
@@ -33,7 +43,7 @@ import numpy as np
 from tsfault.errors import InvalidValueError, NotApplicableError, ShapeError
 from tsfault.model.ts_model import TSModel
 
-__all__ = ["TSInverse", "decoupling", "relative_degree", "ts_inverse"]
+__all__ = ["TSInverse", "decoupling", "decoupling_offset", "relative_degree", "ts_inverse"]
 
 
 def _matrix(name: str, value) -> np.ndarray:
@@ -133,6 +143,19 @@ def decoupling(A, B, C, r) -> tuple[np.ndarray, np.ndarray]:
     return d, gam
 
 
+def decoupling_offset(A, C, a, r) -> np.ndarray:
+    """Offset ``e`` (p,) of ``y^(r) = Γ x + D v + e`` for ``x' = A x + B v + a``: rows
+    ``e_j = C^j A^(r_j - 1) a`` (zero for ``a = 0``). ``A`` (n, n), ``C`` (p, n), ``a`` (n,),
+    ``r`` the vector relative degree (length p)."""
+    a_mat, c = _matrix("A", A), _matrix("C", C)
+    av = np.asarray(a, dtype=np.float64)
+    if av.shape != (a_mat.shape[0],):
+        raise ShapeError(f"a has shape {av.shape}; expected ({a_mat.shape[0]},)")
+    return np.array(
+        [c[j] @ np.linalg.matrix_power(a_mat, int(k) - 1) @ av for j, k in enumerate(r)]
+    )
+
+
 @dataclass(frozen=True, eq=False)
 class TSInverse:
     """T–S inverse system (50)-(51) with the per-rule matrices of (56).
@@ -155,6 +178,8 @@ class TSInverse:
         Condition numbers of the ``D_i``.
     model_name : str
         Name of the model it was built from.
+    offset : array (L, p)
+        ``e_i`` (rows ``C_i^j A_i^(r_j-1) a_i``) of an affine model; zeros without ``a_i``.
     """
 
     r: tuple[int, ...]
@@ -165,6 +190,21 @@ class TSInverse:
     C: np.ndarray
     cond: np.ndarray
     model_name: str = ""
+    offset: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        L, p = self.D.shape[0], self.D.shape[1]
+        off = np.zeros((L, p)) if self.offset is None else np.asarray(self.offset, float)
+        if off.shape != (L, p):
+            raise ShapeError(
+                f"offset has shape {off.shape}; expected ({L}, {p}) = (rules, outputs)"
+            )
+        object.__setattr__(self, "offset", _freeze(off))
+
+    @property
+    def is_affine(self) -> bool:
+        """True when some rule has a non-zero offset ``e_i``."""
+        return bool(np.any(self.offset != 0.0))
 
     @property
     def order(self) -> int:
@@ -176,7 +216,7 @@ class TSInverse:
         return int(self.D.shape[0])
 
     def local_inputs(self, x, y_r) -> np.ndarray:
-        """Per-rule inverse ``v_i = D_i^-1 (y^(r) - Γ_i x)``, (51); shape (L, m).
+        """Per-rule inverse ``v_i = D_i^-1 (y^(r) - Γ_i x - e_i)``, (51); shape (L, m).
 
         ``x`` (n,), ``y_r`` (p,): entry ``j`` is ``y_j^(r_j)``.
         """
@@ -187,11 +227,11 @@ class TSInverse:
             raise ShapeError(f"x has shape {xv.shape}; expected ({n},)")
         if yv.shape != (p,):
             raise ShapeError(f"y_r has shape {yv.shape}; expected ({p},)")
-        resid = yv[None, :] - self.Gamma @ xv  # (L, p)
+        resid = yv[None, :] - self.Gamma @ xv - self.offset  # (L, p)
         return np.einsum("imp,ip->im", self.Dinv, resid)
 
     def input_estimate(self, h, x, y_r) -> np.ndarray:
-        """Blended inverse ``sum_i h_i D_i^-1 (y^(r) - Γ_i x)``; subtract ``u`` for ``mu``, (53).
+        """Blended inverse ``sum_i h_i D_i^-1 (y^(r) - Γ_i x - e_i)``; minus ``u`` is ``mu``, (53).
 
         ``h`` (L,), ``x`` (n,), ``y_r`` (p,); returns (m,).
         """
@@ -245,6 +285,7 @@ def ts_inverse(model: TSModel, *, cond_max: float = 1e8, tol: float = 1e-9) -> T
     dinv = np.zeros((L, m, p))
     abar = np.zeros((L, n, n))
     cond = np.zeros(L)
+    off = np.zeros((L, p))
     for i in range(L):
         d[i], gam[i] = decoupling(model.A[i], model.B[i], model.C[i], r)
         sv = np.linalg.svd(d[i], compute_uv=False)
@@ -259,6 +300,8 @@ def ts_inverse(model: TSModel, *, cond_max: float = 1e8, tol: float = 1e-9) -> T
         cond[i] = smax / smin
         dinv[i] = np.linalg.inv(d[i])
         abar[i] = model.A[i] - model.B[i] @ dinv[i] @ gam[i]
+        if model.is_affine:
+            off[i] = decoupling_offset(model.A[i], model.C[i], model.affine[i], r)
     return TSInverse(
         r=r,
         D=_freeze(d),
@@ -268,4 +311,5 @@ def ts_inverse(model: TSModel, *, cond_max: float = 1e8, tol: float = 1e-9) -> T
         C=_freeze(np.array(model.C)),
         cond=_freeze(cond),
         model_name=name,
+        offset=off,
     )

@@ -14,10 +14,13 @@ is the local linear model ``x' = A_i x + B_i (u + mu)``, ``y = C_i x`` of (3)–
     Linearisation at one operating point per rule (the rule centres): ``A_i = df/dx``,
     ``B_i = df/du``, ``C_i = dh/dx`` at ``(x_i, u_i)`` (``u_i = 0`` by default). Away from an
     equilibrium the first-order expansion is affine,
-    ``f(x, u) ≈ f(x_i, u_i) + A_i (x - x_i) + B_i (u - u_i)``; the T–S form (3) has no affine
-    term, so the remainder ``r_i = f(x_i, u_i) - A_i x_i - B_i u_i`` is DROPPED. Its size per
-    rule is returned in :class:`LinearisationInfo` (and by :func:`affine_residuals`), so that a
-    caller can see how far from the plant the model is at its own rule centres.
+    ``f(x, u) ≈ f(x_i, u_i) + A_i (x - x_i) + B_i (u - u_i)``, i.e.
+    ``A_i x + B_i u + r_i`` with ``r_i = f(x_i, u_i) - A_i x_i - B_i u_i``. The paper's T–S form
+    (3) has no constant term: by default ``r_i`` is DROPPED (the model then misses ``f`` by
+    ``r_i`` at its own operating point); with ``affine=True`` it is kept as the rule's affine
+    term ``a_i = r_i`` (our extension, :class:`~tsfault.model.ts_model.TSModel`), and rule ``i``
+    equals ``f`` at ``(x_i, u_i)`` exactly. Either way ``r_i`` is returned in
+    :class:`LinearisationInfo` (and by :func:`affine_residuals`).
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ import sympy as sp
 
 from tsfault.errors import ExpressionError, InvalidValueError, ShapeError
 from tsfault.model.plant import NonlinearPlant
+from tsfault.model.premise_code import premise_tape
 from tsfault.model.ts_model import TSModel
 
 __all__ = [
@@ -38,6 +42,7 @@ __all__ = [
     "affine_residuals",
     "jacobian_linearisation",
     "local_approximation",
+    "operating_point_errors",
 ]
 
 #: Absolute tolerance below which a numeric constant (constant term, second derivative) counts
@@ -72,6 +77,7 @@ def _make_model(
     b: np.ndarray,
     c: np.ndarray,
     name: str,
+    affine: np.ndarray | None = None,
 ) -> TSModel:
     return TSModel(
         a,
@@ -82,6 +88,7 @@ def _make_model(
         state_names=plant.state_names,
         input_names=plant.input_names,
         output_names=plant.output_names,
+        affine=affine,
     )
 
 
@@ -227,7 +234,7 @@ def local_approximation(
 
 @dataclass(frozen=True, eq=False)
 class LinearisationInfo:
-    """What :func:`jacobian_linearisation` dropped, per rule.
+    """The constant terms of :func:`jacobian_linearisation`, per rule, and whether they were kept.
 
     Attributes
     ----------
@@ -237,12 +244,14 @@ class LinearisationInfo:
         Inputs ``u_i`` (zero by default).
     affine_terms : float64 array (L, n)
         ``r_i = f(x_i, u_i) - A_i x_i - B_i u_i``, the constant term of the first-order
-        expansion that the T–S rule (3) cannot hold and that is therefore dropped.
+        expansion: dropped by the paper's form (3), kept as ``a_i`` when ``kept``.
     affine_norms : float64 array (L,)
         ``||r_i||_2``.
     rhs_norms : float64 array (L,)
         ``||f(x_i, u_i)||_2`` for scale: the rule-``i`` model evaluated at its own centre gives
-        ``f(x_i, u_i) - r_i``.
+        ``f(x_i, u_i) - r_i`` when the term is dropped, ``f(x_i, u_i)`` when it is kept.
+    kept : bool
+        Whether the model holds ``r_i`` as its affine term (``affine=True``).
     """
 
     operating_points: np.ndarray
@@ -250,6 +259,7 @@ class LinearisationInfo:
     affine_terms: np.ndarray
     affine_norms: np.ndarray
     rhs_norms: np.ndarray
+    kept: bool = False
 
     def __post_init__(self) -> None:
         for fld in (
@@ -264,7 +274,8 @@ class LinearisationInfo:
             object.__setattr__(self, fld, arr)
 
     def summary(self) -> str:
-        """One line per rule: operating point and dropped affine term."""
+        """One line per rule: operating point and its affine term (kept or dropped)."""
+        word = "kept" if self.kept else "dropped"
         lines = []
         for i, (xi, ri, nr, nf) in enumerate(
             zip(
@@ -276,7 +287,7 @@ class LinearisationInfo:
             )
         ):
             lines.append(
-                f"rule {i + 1}: x_i = {np.array2string(xi, precision=4)}, dropped affine term "
+                f"rule {i + 1}: x_i = {np.array2string(xi, precision=4)}, {word} affine term "
                 f"r_i = {np.array2string(ri, precision=4)} (|r_i| = {nr:.4g}, "
                 f"|f(x_i, u_i)| = {nf:.4g})"
             )
@@ -337,6 +348,7 @@ def jacobian_linearisation(
     *,
     operating_inputs: Any = None,
     name: str | None = None,
+    affine: bool = False,
 ) -> tuple[TSModel, LinearisationInfo]:
     """T–S model by Jacobian linearisation at one operating point per rule.
 
@@ -352,13 +364,16 @@ def jacobian_linearisation(
         Input ``u_i``; default zero.
     name : str, optional
         Model name; default ``f"{plant.name} (Jacobian linearisation)"``.
+    affine : bool
+        Keep ``r_i`` as the rule's affine term ``a_i`` (``x' = A_i x + B_i u + a_i``, our
+        extension); default False, the paper's form (3), which drops it.
 
     Returns
     -------
     (TSModel, LinearisationInfo)
         ``A_i = df/dx``, ``B_i = df/du``, ``C_i = dh/dx`` at ``(x_i, u_i)``, shapes (L, n, n),
-        (L, n, m), (L, p, n); and the per-rule affine remainder
-        ``r_i = f(x_i, u_i) - A_i x_i - B_i u_i`` that the T–S form (3) drops.
+        (L, n, m), (L, p, n), and ``affine`` (L, n) ``= r_i`` or zero; and the per-rule
+        remainder ``r_i = f(x_i, u_i) - A_i x_i - B_i u_i``.
     """
     n_rules = _n_rules(premise)
     xs, us = _points(plant, n_rules, operating_points, operating_inputs)
@@ -379,6 +394,7 @@ def jacobian_linearisation(
         affine_terms=r,
         affine_norms=np.linalg.norm(r, axis=1),
         rhs_norms=fnorm,
+        kept=bool(affine),
     )
     model = _make_model(
         plant,
@@ -387,5 +403,21 @@ def jacobian_linearisation(
         b,
         c,
         name if name is not None else f"{plant.name} (Jacobian linearisation)",
+        affine=r if affine else None,
     )
     return model, info
+
+
+def operating_point_errors(model: TSModel, plant: NonlinearPlant, info: LinearisationInfo):
+    """``|f(x_i, u_i) - f_TS(x_i, u_i)|_inf`` (L,) of the blended model at each rule's own
+    operating point, the weights from the model's premise at ``x_i``.
+
+    Where rule ``i`` alone is active at ``x_i`` (a triangle's centre), this is ``|r_i|_inf``
+    for a model that dropped the affine terms and 0 (to rounding) for one that kept them.
+    """
+    z = premise_tape(model.premise, plant)
+    out = np.empty(len(info.operating_points))
+    for i, (xi, ui) in enumerate(zip(info.operating_points, info.operating_inputs, strict=True)):
+        h = model.premise.weights(z(xi))
+        out[i] = float(np.max(np.abs(plant.rhs(xi, ui) - model.rhs(xi, ui, h=h))))
+    return out

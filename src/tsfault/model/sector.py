@@ -480,7 +480,7 @@ def sector_model(
 class SectorCheck:
     """Blended model against the plant at ``samples`` random points of the region.
 
-    ``max_error``: largest ``|f(x, u) - sum_i h_i (A_i x + B_i u)|_inf``; ``max_output_error``
+    ``max_error``: largest ``|f(x, u) - sum_i h_i (A_i x + B_i u + a_i)|_inf``; ``max_output_error``
     the same for ``h``; ``max_relative_error``: ``max_error`` divided by ``max(1, |f|_inf)``
     at each point; ``worst_point`` the ``(x, u)`` of ``max_error``.
     """
@@ -532,6 +532,8 @@ def check_sector_model(
     f_plant = _rows(plant.f_tape(), np.hstack([x, u]))
     y_plant = _rows(plant.h_tape(), x)
     f_ts = np.einsum("ti,inj,tj->tn", h, ts.A, x) + np.einsum("ti,inj,tj->tn", h, ts.B, u)
+    if ts.is_affine:
+        f_ts += h @ ts.affine
     y_ts = np.einsum("ti,ipj,tj->tp", h, ts.C, x)
     err = np.max(np.abs(f_plant - f_ts), axis=1)
     rel = err / np.maximum(1.0, np.max(np.abs(f_plant), axis=1))

@@ -1,4 +1,4 @@
-"""The Takagi–Sugeno fuzzy model, paper (3)–(6) and (11).
+"""The Takagi–Sugeno fuzzy model, paper (3)–(6) and (11), with optional affine local models.
 
 Rule ``i`` (paper numbering ``i + 1``; Python indices are 0-based, names in messages 1-based
 as in the paper):
@@ -9,12 +9,22 @@ and the global model blends the local ones with the weights ``h_i(z)`` of the pr
 
     x' = sum_i h_i(z) [A_i x + B_i u + B_i mu]   (5)
     y  = sum_i h_i(z) C_i x                      (6)
+
+Our extension (the paper has none): a constant term ``a_i`` per rule,
+``x' = A_i x + B_i (u + mu) + a_i``, the first-order expansion of ``f`` at an operating point
+that is not an equilibrium through the origin (:func:`tsfault.model.local.
+jacobian_linearisation` with ``affine=True``). ``affine`` is zero by default, and every
+consumer emits the term only when it is non-zero, so a model without it runs exactly the code
+it ran before. With the observer's premises equal to the model's, ``a_i`` enters the plant's
+T–S form and the observer identically and cancels in the estimation error: the error
+dynamics, hence every LMI and gain design, are those of the model without it
+(docs/paper-notes.md, "Affine local models").
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -111,6 +121,30 @@ def _vector(name: str, value, length: int) -> np.ndarray:
     return v
 
 
+def _affine_stack(value, n_rules: int, n: int) -> np.ndarray:
+    """The constant terms ``a_i`` as a read-only (L, n) array; zeros for ``None``."""
+    if value is None:
+        return _freeze(np.zeros((n_rules, n)))
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidValueError(
+            f"affine is {value!r}; expected numbers, (rules, states) = ({n_rules}, {n})"
+        ) from None
+    if arr.shape != (n_rules, n):
+        raise ShapeError(
+            f"affine has shape {arr.shape}; expected ({n_rules}, {n}) = (rules, states)"
+        )
+    bad = np.argwhere(~np.isfinite(arr))
+    if bad.size:
+        i, r = (int(k) for k in bad[0])
+        raise InvalidValueError(
+            f"affine term a_{i + 1} has the non-finite entry {arr[i, r]} at [{r}] (0-based); "
+            "expected finite numbers"
+        )
+    return _freeze(arr)
+
+
 @dataclass(frozen=True, eq=False)
 class TSModel:
     """A T–S fuzzy model with ``L`` local linear models, paper (3)–(6).
@@ -127,10 +161,13 @@ class TSModel:
         Premise variables, fuzzy sets and rule base; ``premise.n_rules`` must equal ``L``.
     name, state_names, input_names, output_names
         Optional labels; the name tuples have lengths n, m, p.
+    affine : array (L, n), optional
+        Constant terms ``a_i`` of the local models ``x' = A_i x + B_i (u + mu) + a_i`` (our
+        extension; the paper's (3) has none). ``None`` (the default) stores zeros.
 
     Notes
     -----
-    ``A``, ``B``, ``C`` are stored as read-only float64 copies.
+    ``A``, ``B``, ``C``, ``affine`` are stored as read-only float64 copies.
     """
 
     A: np.ndarray
@@ -141,6 +178,7 @@ class TSModel:
     state_names: tuple[str, ...] | None = None
     input_names: tuple[str, ...] | None = None
     output_names: tuple[str, ...] | None = None
+    affine: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.premise, Premise):
@@ -182,6 +220,7 @@ class TSModel:
             stacks[label] = _freeze(stack)
         for label, stack in stacks.items():
             object.__setattr__(self, label, stack)
+        object.__setattr__(self, "affine", _affine_stack(self.affine, n_rules, n))
         object.__setattr__(self, "name", str(self.name))
         object.__setattr__(
             self, "state_names", _names("state_names", self.state_names, n, "n_states")
@@ -204,10 +243,12 @@ class TSModel:
         state_names=None,
         input_names=None,
         output_names=None,
+        affine=None,
     ) -> TSModel:
-        """One-rule model of the linear system ``x' = A x + B u + B mu``, ``y = C x``.
+        """One-rule model of the linear system ``x' = A x + B u + B mu (+ a)``, ``y = C x``.
 
-        The premise is one variable ``"1"`` with a single set equal to 1 everywhere.
+        The premise is one variable ``"1"`` with a single set equal to 1 everywhere; ``affine``
+        is the constant ``a`` (n,), zero by default.
         """
         always = MembershipFunction.trapezoid(
             -math.inf, -math.inf, math.inf, math.inf, label="always"
@@ -222,6 +263,7 @@ class TSModel:
             state_names=state_names,
             input_names=input_names,
             output_names=output_names,
+            affine=None if affine is None else [_vector("affine", affine, len(_matrix("A", A)))],
         )
 
     # sizes --------------------------------------------------------------------------------
@@ -257,6 +299,15 @@ class TSModel:
             )
         return self.A[i], self.B[i], self.C[i]
 
+    @property
+    def is_affine(self) -> bool:
+        """True when some rule has a non-zero constant term ``a_i``."""
+        return bool(np.any(self.affine != 0.0))
+
+    def renamed(self, name: str) -> TSModel:
+        """The same model under another name (every other field kept, the affine terms too)."""
+        return replace(self, name=name)
+
     # blending -----------------------------------------------------------------------------
     def _weights(self, h) -> tuple[np.ndarray, np.ndarray]:
         """Validated ``h`` (L,) and the indices of the rules with ``h_i > 0``."""
@@ -287,8 +338,13 @@ class TSModel:
             np.tensordot(w, self.C[active], axes=1),
         )
 
+    def blend_affine(self, h) -> np.ndarray:
+        """Blended constant term ``sum_i h_i a_i`` (n,); zeros for a model without one."""
+        hv, active = self._weights(h)
+        return np.tensordot(hv[active], self.affine[active], axes=1)
+
     def rhs(self, x, u, mu=None, *, h) -> np.ndarray:
-        """State derivative ``sum_i h_i [A_i x + B_i u + B_i mu]``, paper (5).
+        """State derivative ``sum_i h_i [A_i x + B_i u + B_i mu + a_i]``, paper (5) (+ ``a_i``).
 
         ``x``: (n,); ``u``, ``mu``: (m,) (``mu=None`` means no fault); ``h``: (L,). Returns (n,).
         """
@@ -299,7 +355,7 @@ class TSModel:
         hv, active = self._weights(h)
         out = np.zeros(self.n_states)
         for i in active:
-            out += hv[i] * (self.A[i] @ xv + self.B[i] @ uv)
+            out += hv[i] * (self.A[i] @ xv + self.B[i] @ uv + self.affine[i])
         return out
 
     def output(self, x, *, h) -> np.ndarray:
@@ -319,6 +375,7 @@ class TSModel:
             np.array_equal(self.A, other.A)
             and np.array_equal(self.B, other.B)
             and np.array_equal(self.C, other.C)
+            and np.array_equal(self.affine, other.affine)
             and self.premise == other.premise
             and self.name == other.name
             and self.state_names == other.state_names
@@ -332,6 +389,7 @@ class TSModel:
                 self.A.tobytes(),
                 self.B.tobytes(),
                 self.C.tobytes(),
+                self.affine.tobytes(),
                 self.premise,
                 self.name,
                 self.state_names,

@@ -1,0 +1,120 @@
+"""How far the T–S model of a configuration is from its plant, in words a TOML user can act on.
+
+Two measures (:func:`model_error_lines`):
+
+* on the region: the blended model against the plant at random points
+  (:func:`~tsfault.model.sector.check_sector_model`; the relative error divides by
+  ``max(1, |f|_inf)`` at each point);
+* for a Jacobian model, at its own operating points
+  (:func:`~tsfault.model.local.operating_point_errors`): zero when the rules keep their affine
+  terms, ``|a_i|`` when they drop them.
+
+Above :data:`MODEL_ERROR_WARNING` the lines carry a ``WARNING`` that names the worst point,
+who inherits the error and the remedy (``affine = true`` when the Jacobian model dropped its
+affine terms); :func:`model_warnings` gives the same warnings alone, for the commands that run
+(``tsfault run``/``simulate`` print them on stderr).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tsfault.errors import TsfaultError
+from tsfault.estimators import registry
+from tsfault.model.local import operating_point_errors
+from tsfault.model.sector import SectorCheck, check_sector_model
+
+#: Relative error of the blended T–S model against the plant above which check warns.
+MODEL_ERROR_WARNING = 0.1
+
+#: Estimator kinds that always run the T–S model's dynamics (A_i, B_i, a_i) in their model term.
+TS_FORM_KINDS = ("luenberger", "s1", "s2-ts")
+
+
+def runs_ts_model(est) -> bool:
+    """True when the configured estimator's model term is the T–S blend: the kinds of
+    :data:`TS_FORM_KINDS`, and those with ``form = "ts"`` or ``predictor = "ts"`` (their
+    default when not given)."""
+    if est.kind in TS_FORM_KINDS:
+        return True
+    params = getattr(registry.get(est.kind), "parameters", {})
+    for key in ("form", "predictor"):
+        if key in params:
+            return est.params.get(key, params[key].default) == "ts"
+    return False
+
+
+def _region_check(config) -> SectorCheck:
+    ts = config.ts
+    return ts.sector_check or check_sector_model(ts.model, config.plant)
+
+
+def _dropped_hint(info) -> str:
+    k = int(np.argmax(info.affine_norms))
+    return (
+        f"The Jacobian linearisation DROPS the affine terms a_i = f(x_i, u_i) - A_i x_i - "
+        f"B_i u_i listed above (largest |a_i| = {info.affine_norms[k]:.4g}, rule {k + 1}): set "
+        "affine = true in [ts] to keep them (x' = A_i x + B_i u + a_i; the gains and LMIs do "
+        "not change), add operating points, or use the exact sector method"
+    )
+
+
+def _warning(config, chk: SectorCheck) -> str | None:
+    """The model-error warning, or None below the threshold."""
+    if not chk.max_relative_error > MODEL_ERROR_WARNING:
+        return None
+    worst = ", ".join(f"{v:.4g}" for v in chk.worst_point)
+    text = (
+        f"the blended T–S model is far from the plant (relative error "
+        f"{chk.max_relative_error:.3g} > {MODEL_ERROR_WARNING:g}, max |f - f_TS| = "
+        f"{chk.max_error:.3g}, worst at (x, u) = ({worst})): designed gains and the estimators "
+        "that run the T–S model (s2-ts, luenberger, s1, pi, uio, ...) inherit it; the "
+        "nonlinear s2 form uses the plant"
+    )
+    est = config.estimator
+    if est is not None and runs_ts_model(est):
+        text += f"; the chosen estimator {est.kind!r} runs it"
+    info = config.ts.linearisation
+    if info is not None and not info.kept and np.any(info.affine_norms > 0):
+        text += ". " + _dropped_hint(info)
+    elif info is not None:
+        text += ". More operating points, or the exact sector method, shrink it"
+    return text
+
+
+def model_error_lines(config) -> list[str]:
+    """The ``tsfault check`` lines on the model error (indented, with any WARNING)."""
+    ts = config.ts
+    lines = []
+    try:
+        chk = _region_check(config)
+    except TsfaultError as exc:
+        return [f"  blended model vs plant: not computed ({exc})"]
+    lines.append(f"  {chk.summary()}")
+    info = ts.linearisation
+    if info is not None:
+        try:
+            errs = operating_point_errors(ts.model, config.plant, info)
+            k = int(np.argmax(errs))
+            lines.append(
+                f"  at its own operating points: max |f - f_TS| = {errs[k]:.3g} (rule {k + 1}); "
+                + ("the affine terms are kept" if info.kept else "the affine terms are dropped")
+            )
+        except TsfaultError as exc:
+            lines.append(f"  at its own operating points: not computed ({exc})")
+    warning = _warning(config, chk)
+    if warning is not None:
+        lines.append(f"  WARNING: {warning}")
+    return lines
+
+
+def model_warnings(config) -> list[str]:
+    """The model-error warning of ``config`` (empty without a T–S model, or below the
+    threshold, or if the check cannot be computed)."""
+    if config.ts is None:
+        return []
+    try:
+        warning = _warning(config, _region_check(config))
+    except TsfaultError:
+        return []
+    return [] if warning is None else [warning]
