@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tsfault.cli import main
 from tsfault.config import check_report, load_config
 from tsfault.errors import InvalidValueError, ShapeError
 from tsfault.estimators.luenberger import TSLuenbergerObserver
@@ -115,10 +116,20 @@ def test_strategy_2_ts_form_needs_the_affine_terms(tmp_path):
     runs = {}
     for label, path in (("kept", EXAMPLE), ("dropped", _dropped(tmp_path))):
         setup, name = build(path, t_final=6.0, dt=5e-4)
-        result, metrics = run_setup(setup, case=name)
+        _result, metrics = run_setup(setup, case=name)
         assert metrics["status"] == "ok"
         runs[label] = (setup.estimator.gains, metrics["fault_rmse"][0])
     np.testing.assert_array_equal(runs["kept"][0], runs["dropped"][0])
     kept, dropped = runs["kept"][1], runs["dropped"][1]
     assert kept < 0.15  # faults of 1 and 0.5 rad/s²; measured 0.094
     assert dropped > 3.0 and dropped > 20 * kept  # measured 5.5
+
+
+def test_run_warns_on_stderr_only_when_the_estimator_runs_a_far_model(tmp_path, capsys):
+    quick = ["--t-final", "0.2", "--dt", "1e-3"]
+    assert main(["run", str(_dropped(tmp_path)), *quick]) == 0
+    err = capsys.readouterr().err
+    assert "tsfault: warning: the blended T–S model is far from the plant" in err
+    assert "set affine = true in [ts]" in err
+    assert main(["run", str(EXAMPLE), *quick]) == 0
+    assert "warning" not in capsys.readouterr().err

@@ -62,6 +62,16 @@ class Target:
             return setup
         return override_setup(setup, name=str(self.path), **overrides)
 
+    def warnings(self) -> list[str]:
+        """What a run of this target should be warned about: for a configuration whose
+        estimator runs the T–S model, a model far from the plant
+        (:func:`tsfault.config.model_error.model_warnings`); nothing for a built-in case."""
+        if self.path is None:
+            return []
+        from tsfault.config.model_error import model_warnings
+
+        return model_warnings(self.config(), running=True)
+
     def design_text(self) -> str:
         """The text of ``tsfault design``: the gains and their certificate."""
         if self.path is not None:

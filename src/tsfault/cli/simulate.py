@@ -4,6 +4,7 @@ the figures of a run folder."""
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from tsfault.cli.options import TARGET_HELP, add_format, add_run_options, ftc_request
@@ -79,12 +80,15 @@ def run_target(
 ) -> dict:
     """Simulate a built-in case or a TOML configuration (:mod:`tsfault.resolve`), print and
     write its metrics and trajectory."""
-    from tsfault.resolve import build
+    from tsfault.resolve import resolve
     from tsfault.runner import run_setup, write_run
 
     if plot is not None and out is None:
         raise UsageError("--plot writes its figures into the run folder: give --out DIR")
-    setup, name = build(spec, **overrides)
+    target = resolve(spec)
+    setup, name = target.setup(**overrides), target.name
+    for text in target.warnings():
+        print(f"tsfault: warning: {text}", file=sys.stderr)
     result, metrics = run_setup(setup, case=name, ftc=ftc)
     paths: list[Path] = []
 

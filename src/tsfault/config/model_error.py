@@ -108,10 +108,14 @@ def model_error_lines(config) -> list[str]:
     return lines
 
 
-def model_warnings(config) -> list[str]:
+def model_warnings(config, *, running: bool = False) -> list[str]:
     """The model-error warning of ``config`` (empty without a T–S model, or below the
-    threshold, or if the check cannot be computed)."""
+    threshold, or if the check cannot be computed); with ``running``, only when the
+    configured estimator runs the T–S model (:func:`runs_ts_model`), as ``tsfault run``
+    prints it."""
     if config.ts is None:
+        return []
+    if running and (config.estimator is None or not runs_ts_model(config.estimator)):
         return []
     try:
         warning = _warning(config, _region_check(config))
