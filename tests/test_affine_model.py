@@ -133,3 +133,36 @@ def test_run_warns_on_stderr_only_when_the_estimator_runs_a_far_model(tmp_path, 
     assert "set affine = true in [ts]" in err
     assert main(["run", str(EXAMPLE), *quick]) == 0
     assert "warning" not in capsys.readouterr().err
+
+
+LINEAR = EXAMPLE.parent / "linear_mass_spring_s1.toml"  # one rule, a = (0, -g), exact
+
+
+@pytest.mark.parametrize(
+    "estimator",
+    [
+        'kind = "s1"\ndesign = { alpha = 1.0 }\nrho = 20.0\ncombination = "local"',
+        'kind = "uio"\ndesign = { alpha = 1.0 }',
+        'kind = "pi"\ndesign = { alpha = 1.0 }\nform = "ts"',
+    ],
+    ids=["s1-local", "uio", "pi-ts"],
+)
+def test_an_observer_on_an_exact_affine_model_started_on_the_state_stays_on_it(tmp_path, estimator):
+    """Without its a_i = (0.3, -g) the model term would drift away at once (the drift 0.3 of
+    x1 is outside the span of B, so that the UIO's T a_i is not zero)."""
+    text = LINEAR.read_text().replace('x1 = "x2"', 'x1 = "x2 + 0.3"')
+    path = tmp_path / "exact.toml"
+    path.write_text(
+        text[: text.index("[[fault]]")]
+        + f"[estimator]\n{estimator}\n[simulation]\nt_final = 1.0\ndt = 1e-3\n"
+        "x0 = [0.5, -0.2]\nxhat0 = [0.5, -0.2]\neval_window = [0.5, 1.0]\n"
+    )
+    setup, name = build(path)
+    assert setup.estimator.model.is_affine
+    result, metrics = run_setup(setup, case=name)
+    assert metrics["status"] == "ok"
+    np.testing.assert_allclose(setup.estimator.model.affine, [[0.3, -9.81]])
+    assert np.max(np.abs(result.xhat - result.x)) < 1e-9
+    late = result.t >= 0.5  # no fault: μ̂ is 0 up to the lag of the derivative filter (45)
+    assert np.max(np.abs(result.muhat[late])) < 0.2  # measured 0.09 (s1, uio), 2e-15 (pi);
+    # a UIO residual without -C a_i would be off by C a = 2 (0.3) - 9.81 = -9.21

@@ -22,9 +22,10 @@ from tsfault.config.estimator import EstimatorSpec, build_estimator, parse_estim
 from tsfault.config.plant import parse_plant, parse_units
 from tsfault.config.reader import Section
 from tsfault.config.scenario import parse_fault, parse_noise, parse_simulation
-from tsfault.config.tsmodel import TSBuild, parse_ts
+from tsfault.config.tsmodel import TSBuild, linear_build, parse_ts
 from tsfault.control.pdc import ExpressionController, PDCController
 from tsfault.errors import ConfigError, TsfaultError
+from tsfault.model.linear_model import nonlinear_entry
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.ts_model import TSModel
 from tsfault.sim.simulate import Scenario
@@ -137,8 +138,10 @@ def load_config(path: str | Path) -> Config:
     elif premise_secs:
         raise top.error(
             "[[premise]] tables are given but no [ts] table says how to build the T–S model "
-            "(method = 'local', 'jacobian', 'sector' or 'given')"
+            "(method = 'local', 'jacobian', 'sector', 'given' or 'linear')"
         )
+    elif nonlinear_entry(plant) is None:
+        ts = linear_build(plant, name, "no [ts] table needed")
     model = None if ts is None else ts.model
 
     fault = parse_fault(top.tables("fault"), plant)

@@ -46,6 +46,8 @@ def _model_lines(config: Config) -> list[str]:
         f"T–S model: {model.name}: {model.n_rules} rules, premise variables "
         f"{', '.join(model.premise.variables)}"
     ]
+    if ts.note:
+        lines.append(f"  note: {ts.note}")
     for i in range(min(model.n_rules, MAX_RULES_LISTED)):
         lines.append(f"  rule {i + 1}: IF {model.premise.rule_label(i)}")
     if model.n_rules > MAX_RULES_LISTED:

@@ -19,6 +19,10 @@
     region, ``2^k`` rules for ``k`` nonlinear terms; builds its own premise. ``terms``
     (optional, found automatically), ``A``, ``B``, ``C`` (optional matrices of strings in the
     term names), ``samples``, ``check_samples``.
+``linear``
+    The exact one-rule model of a linear plant (:func:`~tsfault.model.linear_model.
+    one_rule_model`); a linear plant gets it also with ``method = "sector"`` (which has no
+    nonlinear term to work on) and without a ``[ts]`` table (:func:`linear_build`).
 ``given``
     The matrices ``A`` (L, n, n), ``B`` (L, n, m), ``C`` (L, p, n) or (p, n), as numbers, and
     optionally the affine terms ``affine`` (L, n).
@@ -38,18 +42,20 @@ from tsfault.config.plant import parse_equation
 from tsfault.config.premise import build_premise, rule_centres
 from tsfault.config.reader import Section, check_name
 from tsfault.errors import ConfigError, TsfaultError
+from tsfault.model.linear_model import nonlinear_entry, one_rule_model
 from tsfault.model.local import LinearisationInfo, jacobian_linearisation, local_approximation
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.sector import SectorCheck, SectorModel, check_sector_model, sector_model
 from tsfault.model.ts_model import TSModel
 
-METHODS = ("local", "jacobian", "sector", "given")
+METHODS = ("local", "jacobian", "sector", "given", "linear")
 _COMMON = ("method", "rules")
 TS_KEYS = {
     "local": (*_COMMON, "substitutions"),
     "jacobian": (*_COMMON, "operating_points", "operating_inputs", "affine"),
     "sector": ("method", "terms", "A", "B", "C", "samples", "check_samples"),
     "given": (*_COMMON, "A", "B", "C", "affine"),
+    "linear": ("method",),
 }
 TERM_KEYS = ("expression", "name", "bounds")
 #: A sector model whose blended form differs from the plant by more than this (relative) is
@@ -66,6 +72,16 @@ class TSBuild:
     sector: SectorModel | None = None
     sector_check: SectorCheck | None = None
     linearisation: LinearisationInfo | None = None
+    note: str = ""
+
+
+def linear_build(plant: NonlinearPlant, name: str, why: str) -> TSBuild:
+    """The one-rule model of a linear plant, with the note ``tsfault check`` prints (``why``
+    says how it was chosen); NotApplicableError for a nonlinear plant."""
+    model = one_rule_model(plant, name=f"{name} (linear, one rule)")
+    shape = "x' = A x + B u + a" if model.is_affine else "x' = A x + B u"
+    note = f"the plant is linear ({shape}, y = C x): one rule, exact; {why}"
+    return TSBuild(model, "linear", note=note)
 
 
 def _given(sec: Section, premise, plant: NonlinearPlant) -> TSModel:
@@ -259,6 +275,16 @@ def parse_ts(
     method = sec.string("method", choices=METHODS, hint="how to build the T–S model")
     sec.check_keys(TS_KEYS[method], why=f" with method = {method!r}")
     try:
+        if method == "linear" or (
+            method == "sector" and not sec.has("terms") and nonlinear_entry(plant) is None
+        ):
+            if premise_secs:
+                raise sec.error(
+                    f"[ts] method = {method!r} on a linear plant builds one rule without "
+                    "premises; remove the [[premise]] tables"
+                )
+            why = "method = 'linear'" if method == "linear" else "no nonlinear term to sector"
+            return linear_build(plant, name, why)
         if method == "sector":
             if premise_secs:
                 raise sec.error(

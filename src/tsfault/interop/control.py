@@ -3,7 +3,8 @@
 - :func:`plant_from_statespace`: a continuous-time ``control.StateSpace`` or
   ``scipy.signal.StateSpace`` (no feed-through) as a :class:`~tsfault.model.plant.NonlinearPlant`
   ``x' = A x + B (u + μ)``, ``y = C x``, which every tsfault tool (simulate, T–S construction by
-  :func:`tsfault.model.local.jacobian_linearisation`, design) accepts.
+  :func:`tsfault.model.local.jacobian_linearisation`, design) accepts; and
+  :func:`ts_model_from_statespace`, its exact one-rule T–S model.
 - :func:`to_time_response`: a :class:`~tsfault.sim.result.SimulationResult` as a
   ``control.TimeResponseData``, with python-control's convention of time on the LAST axis
   (tsfault's arrays are time-first).
@@ -22,9 +23,10 @@ from tsfault.errors import InvalidValueError, ShapeError
 from tsfault.interop._optional import require
 from tsfault.io import result_columns
 from tsfault.model.plant import NonlinearPlant
+from tsfault.model.ts_model import TSModel
 from tsfault.sim.result import SimulationResult
 
-__all__ = ["plant_from_statespace", "to_time_response"]
+__all__ = ["plant_from_statespace", "to_time_response", "ts_model_from_statespace"]
 
 
 def _matrix(sys, name: str) -> np.ndarray:
@@ -47,6 +49,37 @@ def _is_discrete(sys) -> bool:
     return bool(dt) and not (isinstance(dt, float | int) and dt == 0)
 
 
+def _statespace(sys) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, B, C)`` of a continuous-time state-space system without feed-through."""
+    if _is_discrete(sys):
+        raise InvalidValueError(
+            f"{type(sys).__name__} is discrete-time (dt = {sys.dt}); expected a continuous-time "
+            "system (dt = 0 in python-control, None in scipy)"
+        )
+    A, B, C, D = (_matrix(sys, k) for k in ("A", "B", "C", "D"))
+    n = A.shape[0]
+    if A.shape != (n, n) or B.shape[0] != n or C.shape[1] != n:
+        raise ShapeError(
+            f"state-space shapes A {A.shape}, B {B.shape}, C {C.shape}; expected A (n, n), "
+            "B (n, m), C (p, n)"
+        )
+    if D.size and np.any(D != 0):
+        raise InvalidValueError(
+            f"state-space D has shape {D.shape} and nonzero entries (max |D| = "
+            f"{np.max(np.abs(D)):.3g}); tsfault plants have no feed-through (y = h(x)): "
+            "expected D = 0"
+        )
+    return A, B, C
+
+
+def _labels(sys, A, B, C, state_names, input_names, output_names):
+    return (
+        _names(state_names, getattr(sys, "state_labels", None), "x", A.shape[0]),
+        _names(input_names, getattr(sys, "input_labels", None), "u", B.shape[1]),
+        _names(output_names, getattr(sys, "output_labels", None), "y", C.shape[0]),
+    )
+
+
 def plant_from_statespace(
     sys,
     *,
@@ -64,28 +97,9 @@ def plant_from_statespace(
     (tsfault plants have no feed-through), :class:`~tsfault.errors.ShapeError` for
     inconsistent matrix shapes.
     """
-    if _is_discrete(sys):
-        raise InvalidValueError(
-            f"{type(sys).__name__} is discrete-time (dt = {sys.dt}); expected a continuous-time "
-            "system (dt = 0 in python-control, None in scipy)"
-        )
-    A, B, C, D = (_matrix(sys, k) for k in ("A", "B", "C", "D"))
-    n = A.shape[0]
-    if A.shape != (n, n) or B.shape[0] != n or C.shape[1] != n:
-        raise ShapeError(
-            f"state-space shapes A {A.shape}, B {B.shape}, C {C.shape}; expected A (n, n), "
-            "B (n, m), C (p, n)"
-        )
-    m, p = B.shape[1], C.shape[0]
-    if D.size and np.any(D != 0):
-        raise InvalidValueError(
-            f"state-space D has shape {D.shape} and nonzero entries (max |D| = "
-            f"{np.max(np.abs(D)):.3g}); tsfault plants have no feed-through (y = h(x)): "
-            "expected D = 0"
-        )
-    states = _names(state_names, getattr(sys, "state_labels", None), "x", n)
-    inputs = _names(input_names, getattr(sys, "input_labels", None), "u", m)
-    outputs = _names(output_names, getattr(sys, "output_labels", None), "y", p)
+    A, B, C = _statespace(sys)
+    (n, m), p = B.shape, C.shape[0]
+    states, inputs, outputs = _labels(sys, A, B, C, state_names, input_names, output_names)
     xs = sp.symbols(states, real=True)
     us = sp.symbols(inputs, real=True)
     xs = (xs,) if isinstance(xs, sp.Symbol) else tuple(xs)
@@ -100,6 +114,31 @@ def plant_from_statespace(
         for i in range(p)
     )
     return NonlinearPlant(name, xs, us, f, h, output_names=tuple(outputs))
+
+
+def ts_model_from_statespace(
+    sys,
+    *,
+    name: str = "statespace",
+    state_names=None,
+    input_names=None,
+    output_names=None,
+) -> TSModel:
+    """The one-rule T–S model ``x' = A x + B (u + μ)``, ``y = C x`` of the same system as
+    :func:`plant_from_statespace` (same checks, same names): exact, premise ``"1"``
+    (:meth:`~tsfault.model.ts_model.TSModel.linear`); the model a TOML file of the same
+    linear plant gets (:func:`tsfault.model.linear_model.one_rule_model`)."""
+    A, B, C = _statespace(sys)
+    states, inputs, outputs = _labels(sys, A, B, C, state_names, input_names, output_names)
+    return TSModel.linear(
+        A,
+        B,
+        C,
+        name=f"{name} (linear, one rule)",
+        state_names=states,
+        input_names=inputs,
+        output_names=outputs,
+    )
 
 
 def _names(given, labels, prefix: str, count: int) -> list[str]:

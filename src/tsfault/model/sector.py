@@ -352,7 +352,8 @@ def sector_model(
     if not raw:
         raise NotApplicableError(
             f"plant {plant.name!r} has no nonlinear terms in A(x), B(x), C(x): it is linear; "
-            "use TSModel.linear or a one-rule model"
+            "use tsfault.model.linear_model.one_rule_model (in TOML: no [ts] table, or "
+            "method = 'linear')"
         )
     k = len(raw)
     if k > MAX_TERMS:
