@@ -9,9 +9,11 @@
   ``control.TimeResponseData``, with python-control's convention of time on the LAST axis
   (tsfault's arrays are time-first).
 
-A ``control.NonlinearIOSystem`` is not accepted: its right-hand side is Python code, which the
-compiled loop cannot run (tsfault plants are symbolic equations); describe such a plant by its
-equations (a TOML configuration or :class:`~tsfault.model.plant.NonlinearPlant`).
+A ``control.NonlinearIOSystem`` is not a plant here: its right-hand side is Python code, which
+the compiled loop cannot run. :mod:`tsfault.interop.nlsys` builds its Jacobian T–S model by
+numerical differences, simulates it with python-control and estimates from the log; or
+describe the plant by its equations (a TOML configuration or
+:class:`~tsfault.model.plant.NonlinearPlant`).
 """
 
 from __future__ import annotations
