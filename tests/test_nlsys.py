@@ -98,7 +98,7 @@ def test_the_log_and_the_estimate_match_the_symbolic_path(both):
     np.testing.assert_allclose(a.muhat, b.muhat, atol=1e-6)  # measured 2e-10
     late = t >= 4.0
     rmse = float(np.sqrt(np.mean((a.muhat[late] - log.mu[late]) ** 2)))
-    assert rmse < 0.2  # faults of 1 and 0.5; measured 0.117 (the 7-rule model's error)
+    assert rmse < 0.2  # faults of 1 and 0.5; measured 0.119 (the 7-rule model's error)
 
 
 def test_refusals_name_what_is_wrong(both):
