@@ -28,7 +28,12 @@ from tsfault.model.plant import NonlinearPlant
 from tsfault.model.ts_model import TSModel
 from tsfault.sim.result import SimulationResult
 
-__all__ = ["plant_from_statespace", "to_time_response", "ts_model_from_statespace"]
+__all__ = [
+    "plant_from_statespace",
+    "signal_names",
+    "to_time_response",
+    "ts_model_from_statespace",
+]
 
 
 def _matrix(sys, name: str) -> np.ndarray:
@@ -76,9 +81,9 @@ def _statespace(sys) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _labels(sys, A, B, C, state_names, input_names, output_names):
     return (
-        _names(state_names, getattr(sys, "state_labels", None), "x", A.shape[0]),
-        _names(input_names, getattr(sys, "input_labels", None), "u", B.shape[1]),
-        _names(output_names, getattr(sys, "output_labels", None), "y", C.shape[0]),
+        signal_names(state_names, getattr(sys, "state_labels", None), "x", A.shape[0]),
+        signal_names(input_names, getattr(sys, "input_labels", None), "u", B.shape[1]),
+        signal_names(output_names, getattr(sys, "output_labels", None), "y", C.shape[0]),
     )
 
 
@@ -143,15 +148,18 @@ def ts_model_from_statespace(
     )
 
 
-def _names(given, labels, prefix: str, count: int) -> list[str]:
+def signal_names(given, labels, prefix: str, count: int) -> tuple[str, ...]:
+    """The names of ``count`` signals: ``given``, else python-control's ``labels`` when they
+    are all identifiers (``"theta"``, not ``"x[0]"``), else ``prefix1 .. prefix<count>``;
+    ShapeError when ``given`` has another length."""
     if given is not None:
-        names = [str(s) for s in given]
+        names = tuple(str(s) for s in given)
     elif labels is not None and all(str(s).isidentifier() for s in labels):
-        names = [str(s) for s in labels]
+        names = tuple(str(s) for s in labels)
     else:
-        names = [f"{prefix}{i + 1}" for i in range(count)]
+        names = tuple(f"{prefix}{i + 1}" for i in range(count))
     if len(names) != count:
-        raise ShapeError(f"{len(names)} {prefix}-names {names}; expected {count}")
+        raise ShapeError(f"{len(names)} {prefix}-names {list(names)}; expected {count}")
     return names
 
 

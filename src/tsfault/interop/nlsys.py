@@ -36,6 +36,7 @@ import sympy as sp
 
 from tsfault.errors import InvalidValueError, NotApplicableError, ShapeError, TsfaultError
 from tsfault.interop._optional import require
+from tsfault.interop.control import signal_names
 from tsfault.model.local import LinearisationInfo
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.premise_code import premise_tape
@@ -103,18 +104,6 @@ class NlsysModel:
             zero * m.n_outputs,
             output_names=m.output_names,
         )
-
-
-def _labels(given, labels, prefix: str, count: int) -> tuple[str, ...]:
-    if given is not None:
-        names = tuple(str(s) for s in given)
-    elif labels is not None and all(str(s).isidentifier() for s in labels):
-        names = tuple(str(s) for s in labels)
-    else:
-        names = tuple(f"{prefix}{i + 1}" for i in range(count))
-    if len(names) != count:
-        raise ShapeError(f"{len(names)} names {list(names)} for {count} {prefix}-signals")
-    return names
 
 
 def _check_system(sys) -> tuple[int, int, int]:
@@ -275,9 +264,9 @@ def ts_model_from_nlsys(
         C,
         premise,
         name=f"{sys.name} (numerical Jacobians)",
-        state_names=_labels(state_names, sys.state_labels, "x", n),
-        input_names=_labels(input_names, sys.input_labels, "u", m),
-        output_names=_labels(output_names, sys.output_labels, "y", p),
+        state_names=signal_names(state_names, sys.state_labels, "x", n),
+        input_names=signal_names(input_names, sys.input_labels, "u", m),
+        output_names=signal_names(output_names, sys.output_labels, "y", p),
         affine=r if affine else None,
     )
     out = NlsysModel(sys, model, info, params)
