@@ -15,13 +15,14 @@ import pytest
 
 from tsfault.cli import main
 from tsfault.config import check_report, load_config
-from tsfault.errors import InvalidValueError, ShapeError
+from tsfault.errors import ConfigError, InvalidValueError, ShapeError
 from tsfault.estimators.luenberger import TSLuenbergerObserver
 from tsfault.inverse.linear import ts_inverse
 from tsfault.model.local import operating_point_errors
 from tsfault.model.ts_model import TSModel
 from tsfault.resolve import build
 from tsfault.runner import run_setup
+from tsfault.sim.simulate import prepare
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "pendulum_affine_s2ts.toml"
 G_L = 9.81  # the example's g/l
@@ -166,3 +167,32 @@ def test_an_observer_on_an_exact_affine_model_started_on_the_state_stays_on_it(t
     late = result.t >= 0.5  # no fault: μ̂ is 0 up to the lag of the derivative filter (45)
     assert np.max(np.abs(result.muhat[late])) < 0.2  # measured 0.09 (s1, uio), 2e-15 (pi);
     # a UIO residual without -C a_i would be off by C a = 2 (0.3) - 9.81 = -9.21
+
+
+def test_given_matrices_take_affine_terms_with_their_shape_checked(tmp_path):
+    text = LINEAR.read_text()
+    head = text[: text.index("[[fault]]")]
+    given = (
+        '[[premise]]\nvariable = "x1"\ncentres = [-1.0, 1.0]\n[ts]\nmethod = "given"\n'
+        "A = [[[0, 1], [-4, -1]], [[0, 1], [-4, -1]]]\nB = [[[0], [1]], [[0], [1]]]\n"
+        "C = [[2, 1]]\n"
+    )
+    tail = "[simulation]\nx0 = [0.5, 0.0]\n"
+    path = tmp_path / "given.toml"
+    path.write_text(head + given + "affine = [[0, -9.81], [0.5, -9.81]]\n" + tail)
+    np.testing.assert_array_equal(load_config(path).model.affine, [[0, -9.81], [0.5, -9.81]])
+    path.write_text(head + given + "affine = [[0, -9.81]]\n" + tail)
+    with pytest.raises(ConfigError, match=r"affine has shape \(1, 2\); expected \(2, 2\)"):
+        load_config(path)
+
+
+def test_a_model_without_affine_terms_emits_no_affine_code(tmp_path):
+    """The paper's cases run the code they ran before: the blocks exist only with a_i."""
+    sources = {}
+    for label, path in (("kept", EXAMPLE), ("dropped", _dropped(tmp_path))):
+        setup, _name = build(path, t_final=0.01, dt=1e-3)
+        sources[label] = prepare(setup.plant, setup.scenario, estimator=setup.estimator,
+                                 controller=setup.controller).kernel.source  # fmt: skip
+    for comment in ("constant term Σ_i h_i a_i", "offsets e_i = C A^(r-1) a_i"):
+        assert comment in sources["kept"] and comment not in sources["dropped"]
+    assert "affine" not in sources["dropped"]

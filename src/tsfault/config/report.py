@@ -43,7 +43,7 @@ def _model_lines(config: Config) -> list[str]:
         return ["T–S model: none (no [ts] table)"]
     model = ts.model
     lines = [
-        f"T–S model: {model.name}: {model.n_rules} rules, premise variables "
+        f"T–S model: {model.name}: {_count(model.n_rules, 'rule')}, premise variables "
         f"{', '.join(model.premise.variables)}"
     ]
     if ts.note:

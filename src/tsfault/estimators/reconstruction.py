@@ -34,6 +34,8 @@ class TSInverseReconstruction(Reconstruction):
         tmp = w.work("rec_tmp", p)
         at, h, mh = w.at, Names.h, Names.muhat
         w.comment("fault reconstruction, T–S inverse (53)")
+        if off is not None:
+            w.comment("with the affine model's offsets e_i = C A^(r-1) a_i")
         w.line(f"for a in range({m}):")
         w.line(f"    {at(mh, 'a')} = 0.0")
         w.line(f"for i in range({L}):")
