@@ -110,6 +110,8 @@ def test_check_warns_loudly_when_the_affine_terms_are_dropped(tmp_path):
     assert "WARNING: the blended T–S model is far from the plant" in dropped
     assert "DROPS the affine terms" in dropped and "set affine = true in [ts]" in dropped
     assert "the chosen estimator 's2-ts' runs it" in dropped
+    a7 = G_L * (math.sin(2.4) - 2.4 * math.cos(2.4))  # |a_7| at theta = 2.4 rad, by hand
+    assert f"at its own operating point of rule 7 it misses f by {a7:.3g}" in dropped
 
 
 def test_strategy_2_ts_form_needs_the_affine_terms(tmp_path):

@@ -9,7 +9,9 @@ Two measures (:func:`model_error_lines`):
   (:func:`~tsfault.model.local.operating_point_errors`): zero when the rules keep their affine
   terms, ``|a_i|`` when they drop them.
 
-Above :data:`MODEL_ERROR_WARNING` the lines carry a ``WARNING`` that names the worst point,
+Above :data:`MODEL_ERROR_WARNING` (either measure; at the operating points relative to
+``max(1, |f(x_i, u_i)|)``, so that a dropped affine term is caught however large ``f`` is
+elsewhere on the region) the lines carry a ``WARNING`` that names the worst point,
 who inherits the error and the remedy (``affine = true`` when the Jacobian model dropped its
 affine terms); :func:`model_warnings` gives the same warnings alone, for the commands that run
 (``tsfault run``/``simulate`` print them on stderr).
@@ -59,17 +61,39 @@ def _dropped_hint(info) -> str:
     )
 
 
-def _warning(config, chk: SectorCheck) -> str | None:
-    """The model-error warning, or None below the threshold."""
-    if not chk.max_relative_error > MODEL_ERROR_WARNING:
+def _operating_points(config) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(errors, relative errors)`` (L,) at a Jacobian model's operating points, the
+    relative one divided by ``max(1, |f(x_i, u_i)|)``; None for other models."""
+    info = config.ts.linearisation
+    if info is None:
+        return None
+    errs = operating_point_errors(config.ts.model, config.plant, info)
+    return errs, errs / np.maximum(1.0, info.rhs_norms)
+
+
+def _warning(config, chk: SectorCheck, at_points) -> str | None:
+    """The model-error warning, or None when both measures are below the threshold."""
+    far = chk.max_relative_error > MODEL_ERROR_WARNING
+    k = None if at_points is None else int(np.argmax(at_points[1]))
+    off = k is not None and at_points[1][k] > MODEL_ERROR_WARNING
+    if not (far or off):
         return None
     worst = ", ".join(f"{v:.4g}" for v in chk.worst_point)
+    parts = []
+    if far:
+        parts.append(
+            f"relative error {chk.max_relative_error:.3g} > {MODEL_ERROR_WARNING:g} on the "
+            f"region, max |f - f_TS| = {chk.max_error:.3g}, worst at (x, u) = ({worst})"
+        )
+    if off:
+        parts.append(
+            f"at its own operating point of rule {k + 1} it misses f by {at_points[0][k]:.3g} "
+            f"(relative {at_points[1][k]:.3g})"
+        )
     text = (
-        f"the blended T–S model is far from the plant (relative error "
-        f"{chk.max_relative_error:.3g} > {MODEL_ERROR_WARNING:g}, max |f - f_TS| = "
-        f"{chk.max_error:.3g}, worst at (x, u) = ({worst})): designed gains and the estimators "
-        "that run the T–S model (s2-ts, luenberger, s1, pi, uio, ...) inherit it; the "
-        "nonlinear s2 form uses the plant"
+        f"the blended T–S model is far from the plant ({'; '.join(parts)}): designed gains and "
+        "the estimators that run the T–S model (s2-ts, luenberger, s1, pi, uio, ...) inherit "
+        "it; the nonlinear s2 form uses the plant"
     )
     est = config.estimator
     if est is not None and runs_ts_model(est):
@@ -84,25 +108,24 @@ def _warning(config, chk: SectorCheck) -> str | None:
 
 def model_error_lines(config) -> list[str]:
     """The ``tsfault check`` lines on the model error (indented, with any WARNING)."""
-    ts = config.ts
-    lines = []
     try:
         chk = _region_check(config)
     except TsfaultError as exc:
         return [f"  blended model vs plant: not computed ({exc})"]
-    lines.append(f"  {chk.summary()}")
-    info = ts.linearisation
-    if info is not None:
-        try:
-            errs = operating_point_errors(ts.model, config.plant, info)
-            k = int(np.argmax(errs))
-            lines.append(
-                f"  at its own operating points: max |f - f_TS| = {errs[k]:.3g} (rule {k + 1}); "
-                + ("the affine terms are kept" if info.kept else "the affine terms are dropped")
-            )
-        except TsfaultError as exc:
-            lines.append(f"  at its own operating points: not computed ({exc})")
-    warning = _warning(config, chk)
+    lines = [f"  {chk.summary()}"]
+    at_points = None
+    try:
+        at_points = _operating_points(config)
+    except TsfaultError as exc:
+        lines.append(f"  at its own operating points: not computed ({exc})")
+    if at_points is not None:
+        k = int(np.argmax(at_points[0]))
+        kept = config.ts.linearisation.kept
+        lines.append(
+            f"  at its own operating points: max |f - f_TS| = {at_points[0][k]:.3g} (rule "
+            f"{k + 1}); the affine terms are {'kept' if kept else 'dropped'}"
+        )
+    warning = _warning(config, chk, at_points)
     if warning is not None:
         lines.append(f"  WARNING: {warning}")
     return lines
@@ -118,7 +141,7 @@ def model_warnings(config, *, running: bool = False) -> list[str]:
     if running and (config.estimator is None or not runs_ts_model(config.estimator)):
         return []
     try:
-        warning = _warning(config, _region_check(config))
+        warning = _warning(config, _region_check(config), _operating_points(config))
     except TsfaultError:
         return []
     return [] if warning is None else [warning]
