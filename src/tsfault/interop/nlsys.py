@@ -161,6 +161,26 @@ def _points(name: str, value, rows: int, cols: int, what: str) -> np.ndarray:
     return arr
 
 
+def _grid(premise, points, inputs, scale, n: int, m: int):
+    """Validated ``(operating points (L, n), inputs (L, m), scale (n + m,))``."""
+    try:
+        L = int(premise.n_rules)
+    except AttributeError:
+        raise InvalidValueError(
+            f"premise is {type(premise).__name__}; expected a tsfault Premise"
+        ) from None
+    xs = _points("operating_points", points, L, n, "(rules, states)")
+    us = (
+        np.zeros((L, m))
+        if inputs is None
+        else _points("operating_inputs", inputs, L, m, "(rules, inputs)")
+    )
+    sc = np.ones(n + m) if scale is None else np.asarray(scale, dtype=float).reshape(-1)
+    if sc.shape != (n + m,) or not np.all(sc > 0):
+        raise ShapeError(f"scale has shape {sc.shape}; expected ({n + m},) positive numbers")
+    return xs, us, sc
+
+
 def _linearise(f, g, xi, ui, sx, su, rule: int, name: str):
     """``(A, B, C, r)`` at ``(xi, ui)``; refuses feed-through and an output offset."""
     n = xi.size
@@ -232,21 +252,8 @@ def ts_model_from_nlsys(
     """
     n, m, p = _check_system(sys)
     params = dict(sys.params if params is None else params)
-    try:
-        L = int(premise.n_rules)
-    except AttributeError:
-        raise InvalidValueError(
-            f"premise is {type(premise).__name__}; expected a tsfault Premise"
-        ) from None
-    xs = _points("operating_points", operating_points, L, n, "(rules, states)")
-    us = (
-        np.zeros((L, m))
-        if operating_inputs is None
-        else _points("operating_inputs", operating_inputs, L, m, "(rules, inputs)")
-    )
-    sc = np.ones(n + m) if scale is None else np.asarray(scale, dtype=float).reshape(-1)
-    if sc.shape != (n + m,) or not np.all(sc > 0):
-        raise ShapeError(f"scale has shape {sc.shape}; expected ({n + m},) positive numbers")
+    xs, us, sc = _grid(premise, operating_points, operating_inputs, scale, n, m)
+    L = xs.shape[0]
     f, g = _evaluator(sys, params, "dynamics", n), _evaluator(sys, params, "output", p)
     mats = [_linearise(f, g, xs[i], us[i], sc[:n], sc[n:], i + 1, sys.name) for i in range(L)]
     A, B, C, r = (np.stack([mt[k] for mt in mats]) for k in range(4))
