@@ -134,7 +134,8 @@ def _check_linear(
         if not _is_zero(const):
             raise ExpressionError(
                 f"{where} = {e} has a constant term {label}(0, 0) = {sp.N(const)}; expected a "
-                "linear form without constant (T–S rule (3) has no affine term)"
+                "linear form without constant (the local approximation builds the paper's "
+                "rule (3), which has none; method = 'jacobian' with affine = true keeps one)"
             )
 
 
