@@ -33,10 +33,9 @@ name = "linear"
 [plant]
 states = ["x1", "x2"]
 inputs = ["u"]
-parameters = { k = 4.0, c = 1.0 }
 [plant.equations]
 x1 = "x2"
-x2 = "-k*x1 - c*x2 + u"
+x2 = "-4.0*x1 - 1.0*x2 + u"
 [plant.outputs]
 y = "2*x1 + x2"
 [[fault]]
