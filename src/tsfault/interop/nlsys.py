@@ -86,24 +86,20 @@ class NlsysModel:
     linearisation: LinearisationInfo
     params: dict
 
-    def names_plant(self) -> NonlinearPlant:
-        """The plant that carries the names and state symbols to the data path.
 
-        Its equations are zero placeholders: the data path reads ``u`` and ``y`` from the log
-        and never evaluates ``f`` or ``h``; it is not a model of the system (do not simulate
-        it — :func:`simulate_nlsys` simulates the system)."""
-        m = self.model
-        xs = tuple(sp.Symbol(s, real=True) for s in m.state_names)
-        us = tuple(sp.Symbol(s, real=True) for s in m.input_names)
-        zero = (sp.Integer(0),)
-        return NonlinearPlant(
-            f"{m.name} (names only)",
-            xs,
-            us,
-            zero * len(xs),
-            zero * m.n_outputs,
-            output_names=m.output_names,
-        )
+def _names_plant(m: TSModel) -> NonlinearPlant:
+    """The plant that carries the model's names and state symbols to the data path.
+
+    Its equations are zero placeholders: the data path reads ``u`` and ``y`` from the log and
+    never evaluates ``f`` or ``h``. It is not a model of the system, so it stays private
+    (:func:`simulate_nlsys` simulates the system)."""
+    xs = tuple(sp.Symbol(s, real=True) for s in m.state_names)
+    us = tuple(sp.Symbol(s, real=True) for s in m.input_names)
+    zero = (sp.Integer(0),)
+    return NonlinearPlant(
+        f"{m.name} (names only)", xs, us, zero * len(xs), zero * m.n_outputs,
+        output_names=m.output_names,
+    )  # fmt: skip
 
 
 def _check_system(sys) -> tuple[int, int, int]:
@@ -278,7 +274,7 @@ def ts_model_from_nlsys(
     )
     out = NlsysModel(sys, model, info, params)
     try:
-        premise_tape(premise, out.names_plant())
+        premise_tape(premise, _names_plant(model))
     except TsfaultError as exc:
         raise InvalidValueError(
             f"{sys.name}: the premise variables {list(premise.variables)} must be expressions "
@@ -357,7 +353,7 @@ def estimate_nlsys(nm: NlsysModel, estimator, log: NlsysLog, *, xhat0=None, meth
         raise InvalidValueError("the estimator must be built on nm.model, the system's model")
     state = getattr(estimator, "premise_source", "estimate") == "state"
     return estimate_from_data(
-        nm.names_plant(),
+        _names_plant(nm.model),
         estimator,
         log.t,
         log.u,
