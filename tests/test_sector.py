@@ -135,8 +135,11 @@ def test_refusals_name_the_problem():
     with pytest.raises(NotApplicableError, match="declare finite bounds for x1"):
         sector_model(unbounded)
     affine = NonlinearPlant("p", (x1,), (u,), (1 - x1 + u,), (x1,), bounds=((-1, 1),))
-    with pytest.raises(NotApplicableError, match="constant term 1"):
+    with pytest.raises(NotApplicableError, match="it is linear; use .*one_rule_model"):
         sector_model(affine)
+    offset = NonlinearPlant("p", (x1,), (u,), (-(x1**3) + u,), (x1 + 1,), bounds=((-1, 1),))
+    with pytest.raises(NotApplicableError, match="output y1 has the constant term 1"):
+        sector_model(offset)
     nonaffine_u = NonlinearPlant("p", (x1,), (u,), (-x1 + u**3,), (x1,), bounds=((-1, 1),))
     with pytest.raises(NotApplicableError, match="not affine in the input"):
         sector_model(nonaffine_u)
@@ -211,3 +214,14 @@ def test_any_box_gives_an_exact_model(b1, b2, c):
     )
     sm = sector_model(plant, samples=51)
     assert check_sector_model(sm, plant, samples=500).max_relative_error < 1e-12
+
+
+def test_a_constant_in_f_is_every_rules_affine_term():
+    """A hanging hardening spring, x2' = -x1 - 0.5 x1^3 - 9.81 + u: exact with a = (0, -9.81)."""
+    plant = NonlinearPlant("hanging", (x1, x2), (u,), (x2, -x1 - 0.5 * x1**3 - 9.81 + u),
+                           (x1,), bounds=((-2, 2), (-2, 2)))  # fmt: skip
+    sm = sector_model(plant)
+    assert sm.model.n_rules == 2
+    np.testing.assert_array_equal(sm.model.affine, [[0.0, -9.81], [0.0, -9.81]])
+    chk = check_sector_model(sm, plant)
+    assert chk.max_error < 1e-12 and chk.max_output_error < 1e-12

@@ -24,6 +24,10 @@ The ranges ``[lo_j, hi_j]`` come from a dense sample of the declared state bound
 bounded local optimisation (the user may give wider ones). :func:`check_sector_model` compares
 the blended model with the plant at random points of the region (max error ~1e-12 expected).
 
+A constant part ``a`` of ``f(x, 0)`` (gravity on a hanging mass, a bias) is every rule's affine
+term, ``x' = A(z) x + B(z) (u + mu) + a`` (our extension of (3); without it the plant would
+have to be shifted to an equilibrium first); ``h`` may not have one.
+
 The premise variables are stored as strings in the state names (parameters substituted, floats
 printed with ``repr``, which round-trips), exactly what the simulator parses with
 :func:`~tsfault.model.expressions.parse_expression`.
@@ -45,7 +49,13 @@ from tsfault.errors import ExpressionError, InvalidValueError, NotApplicableErro
 from tsfault.model.expressions import parse_expression
 from tsfault.model.membership import FuzzyPartition, MembershipFunction, Premise
 from tsfault.model.plant import NonlinearPlant
-from tsfault.model.sector_form import MAX_EXPANDED_TERMS, expanded_size, find_terms, sector_form
+from tsfault.model.sector_form import (
+    MAX_EXPANDED_TERMS,
+    constant_terms,
+    expanded_size,
+    find_terms,
+    sector_form,
+)
 from tsfault.model.tape import Tape, compile_tape
 from tsfault.model.ts_model import TSModel
 
@@ -451,6 +461,7 @@ def sector_model(
         a[i] = _vertex_matrix(a_z, vertex, f"A_{i + 1}")
         b[i] = _vertex_matrix(b_z, vertex, f"B_{i + 1}")
         c[i] = _vertex_matrix(c_z, vertex, f"C_{i + 1}")
+    const = constant_terms(plant)  # f's constant part: every rule's affine term
     model = TSModel(
         a,
         b,
@@ -460,6 +471,7 @@ def sector_model(
         state_names=plant.state_names,
         input_names=plant.input_names,
         output_names=plant.output_names,
+        affine=np.repeat(const[None], L, axis=0) if np.any(const != 0.0) else None,
     )
     return SectorModel(
         model=model,

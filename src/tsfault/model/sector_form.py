@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numpy as np
 import sympy as sp
 
 from tsfault.errors import ExpressionError, NotApplicableError
@@ -90,8 +91,11 @@ def _coefficient_rows(
     states: Sequence[sp.Symbol],
     labels: Sequence[str],
     prefer=None,
+    constants: list[sp.Expr] | None = None,
 ) -> list[list[sp.Expr]]:
-    """Rows ``r`` with ``exprs[r] = sum_j row[j] * states[j]`` (entries still in ``x``).
+    """Rows ``r`` with ``exprs[r] = sum_j row[j] * states[j]`` (entries still in ``x``), plus
+    ``constants[r]`` when a list is given (the constant terms, added to it); without one a
+    constant term is refused.
 
     Each additive term of the expanded ``exprs[r]`` goes to one state it is a multiple of:
     the first of :func:`_state_factor_order` for which ``prefer(coefficient)`` is true, else
@@ -104,10 +108,13 @@ def _coefficient_rows(
             if t == 0:
                 continue
             order = _state_factor_order(t, states)
+            if not order and constants is not None:  # f's constant: the affine term
+                constants[r] += t
+                continue
             if not order:
                 raise NotApplicableError(
-                    f"{labels[r]} has the constant term {t}; the T–S form x' = A(z) x + "
-                    "B(z) u has no affine term (shift the state to an equilibrium)"
+                    f"{labels[r]} has the constant term {t}; the T–S output y = C(z) x has no "
+                    "offset (measure y minus the constant)"
                 )
             pick = order[0]
             if prefer is not None:
@@ -140,11 +147,22 @@ def _x_form(plant: NonlinearPlant, prefer=None):
     """``(A(x), B(x), C(x))`` as lists of rows of expressions in the states."""
     f0, fu, h = _numeric_plant(plant)
     states = list(plant.states)
-    a = _coefficient_rows(f0, states, [f"d{s}/dt" for s in plant.state_names], prefer)
+    consts = [sp.Integer(0)] * plant.n_states  # the affine term, see constant_terms
+    a = _coefficient_rows(f0, states, [f"d{s}/dt" for s in plant.state_names], prefer, consts)
     c = _coefficient_rows(h, states, [f"output {s}" for s in plant.output_names], prefer)
     m = plant.n_inputs
     b = [fu[r * m : (r + 1) * m] for r in range(plant.n_states)]
     return a, b, c
+
+
+def constant_terms(plant: NonlinearPlant) -> np.ndarray:
+    """The constant part ``a`` (n,) of ``f(x, 0)`` (parameters substituted): the affine term
+    of ``x' = A(z) x + B(z) u + a`` (our extension of (3); zero for most plants)."""
+    f0, _fu, _h = _numeric_plant(plant)
+    consts = [sp.Integer(0)] * plant.n_states
+    _coefficient_rows(f0, list(plant.states), [f"d{s}/dt" for s in plant.state_names],
+                      constants=consts)  # fmt: skip
+    return np.array([float(sp.N(c)) for c in consts])
 
 
 def find_terms(plant: NonlinearPlant) -> tuple[sp.Expr, ...]:
@@ -237,7 +255,7 @@ def sector_form(
     Raises
     ------
     NotApplicableError
-        ``f`` not affine in ``u``, a constant (affine) term, or an entry that the terms do
+        ``f`` not affine in ``u``, a constant term in ``h``, or an entry that the terms do
         not express (the entry is named).
     """
     state_set = set(plant.states)
