@@ -135,7 +135,7 @@ def test_refusals_name_the_problem():
     with pytest.raises(NotApplicableError, match="declare finite bounds for x1"):
         sector_model(unbounded)
     affine = NonlinearPlant("p", (x1,), (u,), (1 - x1 + u,), (x1,), bounds=((-1, 1),))
-    with pytest.raises(NotApplicableError, match="it is linear; use .*one_rule_model"):
+    with pytest.raises(NotApplicableError, match=r"it is linear; use .*one_rule_model"):
         sector_model(affine)
     offset = NonlinearPlant("p", (x1,), (u,), (-(x1**3) + u,), (x1 + 1,), bounds=((-1, 1),))
     with pytest.raises(NotApplicableError, match="output y1 has the constant term 1"):
