@@ -33,7 +33,7 @@ from sympy.core.function import AppliedUndef
 from tsfault.errors import ExpressionError, InvalidValueError, ShapeError
 from tsfault.model.tape import Tape, compile_tape
 
-__all__ = ["NonlinearPlant"]
+__all__ = ["NonlinearPlant", "not_a_plant"]
 
 
 def _as_expr(value: Any, what: str) -> sp.Expr:
@@ -421,3 +421,24 @@ class NonlinearPlant:
         lo = np.array([b[0] for b in self.bounds])
         hi = np.array([b[1] for b in self.bounds])
         return bool(np.all((xv >= lo) & (xv <= hi)))
+
+
+def not_a_plant(obj) -> str:
+    """Why ``obj`` is not a :class:`NonlinearPlant`, and what to use instead (the message
+    :func:`tsfault.sim.simulate.simulate` raises): a python-control nonlinear system has no
+    equations the compiled loop can run (:mod:`tsfault.interop.nlsys`), a state-space system
+    converts (:mod:`tsfault.interop.control`)."""
+    kind = type(obj).__name__
+    where = type(obj).__module__.split(".")[0]
+    if where == "control" and kind in ("NonlinearIOSystem", "InterconnectedSystem"):
+        return (
+            f"plant is a control.{kind}, whose right-hand side is Python code the compiled loop "
+            "cannot run: tsfault.interop.nlsys (ts_model_from_nlsys, simulate_nlsys, "
+            "estimate_nlsys) simulates it with python-control and estimates from the log"
+        )
+    if kind == "StateSpace":
+        return (
+            f"plant is a {where} StateSpace: convert it with "
+            "tsfault.interop.control.plant_from_statespace (and ts_model_from_statespace)"
+        )
+    return f"plant is {kind}; expected a tsfault NonlinearPlant"

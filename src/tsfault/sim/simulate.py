@@ -15,7 +15,7 @@ from tsfault.control.base import Controller
 from tsfault.errors import InvalidValueError, ShapeError
 from tsfault.estimators.base import Estimator
 from tsfault.limits import check_allocation
-from tsfault.model.plant import NonlinearPlant
+from tsfault.model.plant import NonlinearPlant, not_a_plant
 from tsfault.sim.premise_check import premise_source, undefined_premise
 from tsfault.sim.result import SimulationResult
 from tsfault.sim.runtime import EULER, RK4, STATUS_NONFINITE, STATUS_OK
@@ -219,24 +219,6 @@ def model_of(estimator: Estimator | None, controller: Controller | None) -> TSMo
     return model
 
 
-def _not_a_plant(plant) -> str:
-    """Why ``plant`` cannot be simulated, and what to use instead."""
-    kind = type(plant).__name__
-    where = type(plant).__module__.split(".")[0]
-    if where == "control" and kind in ("NonlinearIOSystem", "InterconnectedSystem"):
-        return (
-            f"plant is a control.{kind}, whose right-hand side is Python code the compiled loop "
-            "cannot run: tsfault.interop.nlsys (ts_model_from_nlsys, simulate_nlsys, "
-            "estimate_nlsys) simulates it with python-control and estimates from the log"
-        )
-    if kind == "StateSpace":
-        return (
-            f"plant is a {where} StateSpace: convert it with "
-            "tsfault.interop.control.plant_from_statespace (and ts_model_from_statespace)"
-        )
-    return f"plant is {kind}; expected a tsfault NonlinearPlant"
-
-
 def check_setup(
     plant: NonlinearPlant,
     scenario: Scenario,
@@ -245,7 +227,7 @@ def check_setup(
 ) -> None:
     """Refuse a setup whose parts do not fit together (sizes, types, applicability)."""
     if not isinstance(plant, NonlinearPlant):
-        raise InvalidValueError(_not_a_plant(plant))
+        raise InvalidValueError(not_a_plant(plant))
     if len(scenario.x0) != plant.n_states:
         raise ShapeError(f"x0 has shape ({len(scenario.x0)},); expected ({plant.n_states},)")
     if estimator is not None and not isinstance(estimator, Estimator):
