@@ -14,7 +14,8 @@ Estimators and controllers (typed as :class:`Estimator`, the base class of every
 and :class:`Controller`, the protocol a controller meets): :class:`TSLuenbergerObserver`,
 :class:`SlidingModeObserver`
 (strategy 1), :class:`NonlinearInverseObserver`, :class:`TSInverseObserver` (strategy 2),
-:class:`PDCController`, :class:`ExpressionController`, :func:`backstepping_tracking_law`.
+:class:`PDCController`, :class:`ExpressionController`, :class:`PIController` (integral
+action), :func:`backstepping_tracking_law`.
 Simulation: :class:`Scenario`, :func:`simulate`, :func:`simulate_stiff`,
 :func:`estimate_from_data` (recorded data), :class:`OnlineEstimator` (per sample),
 :class:`FaultProfile`,
@@ -56,6 +57,7 @@ _API = {
     "Controller": "tsfault.control.base",
     "PDCController": "tsfault.control.pdc",
     "ExpressionController": "tsfault.control.pdc",
+    "PIController": "tsfault.control.pi",
     "backstepping_tracking_law": "tsfault.control.backstepping",
     "Scenario": "tsfault.sim.simulate",
     "simulate": "tsfault.sim.simulate",

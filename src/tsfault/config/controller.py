@@ -3,7 +3,11 @@
 ``kind = "pdc"``: ``u = sum_i h_i(z) K_i x_fb`` with ``gains`` (L, m, n) (or (m, n) for every
 rule). ``kind = "expression"``: ``[controller.law]`` gives ``input = "expression"`` in the
 states, the time ``t`` and the plant's parameters; ``[controller.definitions]`` may name
-sub-expressions (in order). ``feedback`` is ``"estimate"`` (x̂, the default) or ``"state"``.
+sub-expressions (in order). ``kind = "pi"``: ``u = -K x_fb + K_I ξ``, ``ξ' = r(t) - y_T``
+(:class:`~tsfault.control.pi.PIController`) with ``gains`` K (m, n), ``integral_gains`` K_I
+(m, q), ``track`` the q tracked output names (default: every output), ``[controller.reference]``
+one expression in ``t`` per tracked output and ``xi0`` the integrators' initial state (default
+0). ``feedback`` is ``"estimate"`` (x̂, the default) or ``"state"``.
 """
 
 from __future__ import annotations
@@ -14,15 +18,17 @@ import sympy as sp
 from tsfault.config.plant import parse_definitions, parse_equation
 from tsfault.config.reader import Section
 from tsfault.control.pdc import ExpressionController, PDCController
+from tsfault.control.pi import PIController
 from tsfault.errors import TsfaultError
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.ts_model import TSModel
 
-KINDS = ("none", "pdc", "expression")
+KINDS = ("none", "pdc", "expression", "pi")
 CONTROLLER_KEYS = {
     "none": ("kind",),
     "pdc": ("kind", "name", "feedback", "gains"),
     "expression": ("kind", "name", "feedback", "law", "definitions", "reference"),
+    "pi": ("kind", "name", "feedback", "gains", "integral_gains", "track", "reference", "xi0"),
 }
 FTC_KEYS = ("mode", "threshold", "hold", "tau", "arm", "false_alarm_rate", "runs")
 TIME = sp.Symbol("t")
@@ -30,10 +36,10 @@ TIME = sp.Symbol("t")
 
 def parse_controller(
     sec: Section | None, plant: NonlinearPlant, model: TSModel | None
-) -> PDCController | ExpressionController | None:
+) -> PDCController | ExpressionController | PIController | None:
     if sec is None:
         return None
-    kind = sec.string("kind", choices=KINDS, hint="none, pdc or expression")
+    kind = sec.string("kind", choices=KINDS, hint="none, pdc, expression or pi")
     sec.check_keys(CONTROLLER_KEYS[kind], why=f" with kind = {kind!r}")
     if kind == "none":
         return None
@@ -59,6 +65,8 @@ def parse_controller(
             return PDCController(g, feedback=feedback, name=name)
         except TsfaultError as exc:
             raise sec.wrap(exc) from None
+    if kind == "pi":
+        return _pi(sec, plant, feedback, name)
     symbols = {s.name: s for s in plant.states}
     params = {k: sp.Symbol(k) for k in plant.params}
     symbols |= params
@@ -90,19 +98,75 @@ def parse_controller(
         raise sec.wrap(exc) from None
 
 
-def _reference(sec: Section, plant: NonlinearPlant, values) -> tuple[sp.Expr, ...] | None:
-    """``[controller.reference]``: what the law makes each output track, one expression in
-    ``t`` per output (for the tracking error of fault-tolerant control)."""
-    ref = sec.table("reference")
+def _pi(sec: Section, plant: NonlinearPlant, feedback: str, name: str) -> PIController:
+    """``kind = "pi"``: state feedback with integral action on the tracked outputs."""
+    n, m = plant.n_states, plant.n_inputs
+    track = sec.names("track", "output", default=tuple(plant.output_names))
+    for y in track:
+        if y not in plant.output_names:
+            raise sec.fail(
+                f"track names {y!r}, which is not an output; expected some of: "
+                f"{', '.join(plant.output_names)}"
+            )
+    q = len(track)
+    K = sec.array("gains", hint=f"K (inputs, states) = ({m}, {n})")
+    if K.shape == (n,) and m == 1:
+        K = K[None, :]
+    if K.shape != (m, n):
+        raise sec.fail(f"gains has shape {K.shape}; expected ({m}, {n}) = (inputs, states)")
+    KI = sec.array("integral_gains", hint=f"K_I (inputs, tracked outputs) = ({m}, {q})")
+    if KI.ndim < 2 and KI.size == m * q and 1 in (m, q):  # a scalar or a vector for one row
+        KI = KI.reshape(m, q)
+    if KI.shape != (m, q):
+        raise sec.fail(
+            f"integral_gains has shape {KI.shape}; expected ({m}, {q}) = (inputs, tracked "
+            f"outputs {', '.join(track)})"
+        )
+    values = {sp.Symbol(k): sp.Float(v) for k, v in plant.params.items()}
+    reference = _reference(sec, plant, values, names=track, required=True)
+    xi0 = sec.vector("xi0", q, None, what=f"one value per tracked output: {', '.join(track)}")
+    try:
+        return PIController(
+            K,
+            KI,
+            tuple(plant.output_names.index(y) for y in track),
+            reference,
+            TIME,
+            feedback=feedback,
+            xi0=None if xi0 is None else tuple(xi0),
+            name=name,
+        )
+    except TsfaultError as exc:
+        raise sec.wrap(exc) from None
+
+
+def _reference(
+    sec: Section,
+    plant: NonlinearPlant,
+    values,
+    *,
+    names: tuple[str, ...] | None = None,
+    required: bool = False,
+) -> tuple[sp.Expr, ...] | None:
+    """``[controller.reference]``: what the law makes each output (of ``names``, default all)
+    track, one expression in ``t`` per output (for the tracking error of fault-tolerant
+    control; the set points of a PI controller, where it is ``required``)."""
+    ref = sec.table(
+        "reference", required=required, hint='one expression in t per tracked output, e.g. y = "1"'
+    )
     if ref is None:
         return None
-    names = plant.output_names
+    names = plant.output_names if names is None else names
     for key in ref.data:
         if key not in names:
-            raise ref.fail(f"gives a reference for '{key}', which is not an output ({names})")
+            raise ref.fail(
+                f"gives a reference for '{key}', which is not a tracked output ({names})"
+            )
     missing = [y for y in names if y not in ref.data]
     if missing:
-        raise ref.fail(f"has no expression for {', '.join(missing)}; expected one per output")
+        raise ref.fail(
+            f"has no expression for {', '.join(missing)}; expected one per tracked output"
+        )
     symbols = {"t": TIME, **{k: sp.Symbol(k) for k in plant.params}}
     return tuple(parse_equation(ref, y, ref.data[y], symbols).xreplace(values) for y in names)
 

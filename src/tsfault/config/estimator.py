@@ -12,6 +12,7 @@ or (n, p), or ``[estimator.design]``. Nothing here knows an estimator by name.
 
 from __future__ import annotations
 
+import difflib
 import types
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -82,6 +83,8 @@ def _value(sec: Section, key: str, prm: Param) -> Any:
         )
     if prm.kind == "choice":
         return sec.string(key, prm.default, choices=prm.choices)
+    if prm.kind == "outputs":
+        return sec.names(key, "output", hint=prm.help)
     value = sec.array(key, prm.default, hint=prm.help)
     return np.asarray(value, dtype=float)
 
@@ -91,6 +94,19 @@ def _values(sec: Section, params: Mapping[str, Param]) -> dict[str, Any]:
     return {
         k: _value(sec, k, prm) for k, prm in params.items() if sec.has(k) or prm.default is not None
     }
+
+
+def _output_indices(sec: Section, key: str, names, plant: NonlinearPlant) -> tuple[int, ...]:
+    """Output names as 0-based indices; ConfigError (with a did-you-mean) for another name."""
+    known = plant.output_names
+    for y in names:
+        if y not in known:
+            close = difflib.get_close_matches(y, known, n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise sec.fail(f"{key} names {y!r}, which is not an output ({', '.join(known)}){hint}")
+    if not names:
+        raise sec.fail(f"{key} is empty; expected output names, e.g. [{known[0]!r}]")
+    return tuple(known.index(y) for y in names)
 
 
 def parse_estimator(
@@ -125,7 +141,10 @@ def parse_estimator(
     premise_source = sec.string("premise_source", "state", choices=("state", "estimate"))
     name = sec.string("name", kind)
     params = _values(sec, cls.parameters)
-    reason = cls.applies_to(plant, model)
+    for key, prm in cls.parameters.items():
+        if prm.kind == "outputs" and key in params:
+            params[key] = _output_indices(sec, key, params[key], plant)
+    reason = cls.applies_to(plant, model, params)
     if reason is not None:
         raise sec.error(f"[estimator] kind = {kind!r} does not apply to this plant: {reason}")
     return EstimatorSpec(kind, name, gains, design, premise_source, types.MappingProxyType(params))

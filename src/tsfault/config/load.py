@@ -21,9 +21,10 @@ from tsfault.config.data import DataSpec, parse_data
 from tsfault.config.estimator import EstimatorSpec, build_estimator, parse_estimator
 from tsfault.config.plant import parse_plant, parse_units
 from tsfault.config.reader import Section
-from tsfault.config.scenario import parse_fault, parse_noise, parse_simulation
+from tsfault.config.scenario import parse_disturbance, parse_fault, parse_noise, parse_simulation
 from tsfault.config.tsmodel import TSBuild, linear_build, parse_ts
 from tsfault.control.pdc import ExpressionController, PDCController
+from tsfault.control.pi import PIController
 from tsfault.errors import ConfigError, TsfaultError
 from tsfault.model.linear_model import nonlinear_entry
 from tsfault.model.plant import NonlinearPlant
@@ -37,6 +38,7 @@ TOP_KEYS = (
     "premise",
     "ts",
     "fault",
+    "disturbance",
     "noise",
     "measurement_noise",
     "controller",
@@ -62,7 +64,7 @@ class Config:
     scenario: Scenario
     xhat0: tuple[float, ...] | None
     eval_window: tuple[float, float]
-    controller: PDCController | ExpressionController | None
+    controller: PDCController | ExpressionController | PIController | None
     estimator: EstimatorSpec | None
     ftc: Any = None  # tsfault.control.ftc.FTC of an [ftc] table
     data: DataSpec = dataclasses.field(default_factory=DataSpec)
@@ -150,7 +152,8 @@ def load_config(path: str | Path) -> Config:
     sim_sec = top.table(
         "simulation", required=True, hint="a [simulation] table with at least x0 = [...]"
     )
-    parts = parse_simulation(sim_sec, plant, fault, noise, meas, name)
+    disturbance = parse_disturbance(top.tables("disturbance"), plant)
+    parts = parse_simulation(sim_sec, plant, fault, noise, meas, name, disturbance)
     controller = parse_controller(top.table("controller"), plant, model)
     ftc = parse_ftc(top.table("ftc"), plant)
     if ftc is not None and controller is None:

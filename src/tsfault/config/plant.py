@@ -1,5 +1,10 @@
 """The ``[plant]`` table: states, inputs, parameters, definitions, equations, outputs, bounds.
 
+``disturbances = ["d", ...]`` (optional) declares disturbance inputs: the equations may use
+them, the outputs may not; estimators and T–S models see the equations at ``d = 0`` (the
+disturbance is unknown to them), the simulator the whole equations with ``d(t)`` of the
+``[[disturbance]]`` tables (:class:`~tsfault.model.plant.NonlinearPlant`).
+
 Equations are strings parsed by the ``ast`` whitelist of
 :func:`~tsfault.model.expressions.parse_expression` (never ``sympify``/``eval``). Decimal
 literals become exact rationals (``21.96 -> 549/25``, the same double when evaluated), so that
@@ -25,6 +30,7 @@ PLANT_KEYS = (
     "name",
     "states",
     "inputs",
+    "disturbances",
     "parameters",
     "definitions",
     "equations",
@@ -187,11 +193,18 @@ def parse_plant(
     if not inputs:
         raise sec.fail('inputs is empty; expected at least one input (e.g. inputs = ["u"])')
 
+    disturbances = sec.names(
+        "disturbances", "disturbance", default=(), max_count=MAX_INPUTS, hint='e.g. ["d"]'
+    )
+
     symbols: dict[str, sp.Symbol] = {}
-    for names in (states, inputs):
+    for names in (states, inputs, disturbances):
         for nm in names:
             if nm in symbols:
-                raise sec.fail(f"uses the name {nm!r} for a state and an input")
+                raise sec.fail(
+                    f"uses the name {nm!r} twice (states, inputs and disturbances need "
+                    "distinct names)"
+                )
             symbols[nm] = sp.Symbol(nm)
 
     params: dict[str, float] = {}
@@ -226,7 +239,7 @@ def parse_plant(
     h = []
     for oname, text in outs:
         expr = parse_equation(out_sec, oname, text, symbols, defs)
-        used = sorted(s.name for s in expr.free_symbols if s.name in inputs)
+        used = sorted(s.name for s in expr.free_symbols if s.name in (*inputs, *disturbances))
         if used:
             raise out_sec.fail(
                 f"{oname} depends on the input(s) {used}; outputs are y = h(x) without "
@@ -271,6 +284,7 @@ def parse_plant(
             params=params,
             bounds=bounds,
             output_names=tuple(out_names),
+            disturbances=tuple(symbols[s] for s in disturbances),
         )
     except TsfaultError as exc:
         raise sec.wrap(exc) from None

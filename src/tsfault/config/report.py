@@ -10,6 +10,7 @@ import numpy as np
 from tsfault.config.load import Config, _as_config, build_setup
 from tsfault.config.model_error import model_error_lines
 from tsfault.control.pdc import ExpressionController, PDCController
+from tsfault.control.pi import PIController
 from tsfault.design.lmi import undetectable_modes
 from tsfault.errors import TsfaultError
 from tsfault.estimators import registry
@@ -73,8 +74,17 @@ def _strategy_lines(config: Config) -> list[str]:
     m = plant.n_inputs
     lines = []
     nl, nl_err = None, ""
+    chosen = config.estimator.params.get("inverse_outputs") if config.estimator else None
+    if chosen is not None:
+        names = ", ".join(plant.output_names[j] for j in chosen)
+        lines.append(f"inverse outputs (chosen in [estimator]): {names}")
+    elif plant.n_outputs > m:
+        lines.append(
+            f"inverse outputs: all {plant.n_outputs} outputs for m = {m} input(s): the left "
+            "inverse v = D^+ (y^(r) - Γ x) (choose some with inverse_outputs in [estimator])"
+        )
     try:
-        nl = nonlinear_inverse(plant)
+        nl = nonlinear_inverse(plant, outputs=chosen)
         lines.append(
             f"relative degree (plant, Lie derivatives): r = {nl.relative_degree}; smallest "
             f"singular value of the decoupling matrix D(x) on the region "
@@ -86,7 +96,7 @@ def _strategy_lines(config: Config) -> list[str]:
     inv, inv_err = None, ""
     if model is not None:
         try:
-            inv = ts_inverse(model)
+            inv = ts_inverse(model, outputs=chosen)
             lines.append(
                 f"relative degree (T–S rules): r = {inv.r} in every rule; cond D_i = "
                 f"{', '.join(f'{c:.3g}' for c in inv.cond)}"
@@ -184,6 +194,15 @@ def _setup_lines(config: Config) -> list[str]:
             f"{u} = {e}" for u, e in zip(config.plant.input_names, ctrl.exprs, strict=True)
         )
         lines.append(f"controller: expression on the {ctrl.feedback}: {law[:400]}")
+    elif isinstance(ctrl, PIController):
+        track = ", ".join(
+            f"{config.plant.output_names[j]} -> {r}"
+            for j, r in zip(ctrl.outputs, ctrl.reference, strict=True)
+        )
+        lines.append(
+            f"controller: PI (integral action) on the {ctrl.feedback}, K {ctrl.K.shape}, K_I "
+            f"{ctrl.K_I.shape}, tracking {track[:400]}"
+        )
     fault = sc.fault
     if fault is None or not fault.terms:
         lines.append("fault: none")
@@ -193,6 +212,13 @@ def _setup_lines(config: Config) -> list[str]:
             f"{t.amplitude:g}, active [{t.t_on:g}, {t.t_off:g}), t_ref {t.t_ref:g}"
             + (f", omega {t.omega:g}, phase {t.phase:g}" if t.shape == "sine" else "")
             + (f", rate {t.rate:g}" if t.shape == "exp_rise" else "")
+        )
+    dist = sc.disturbance
+    for t in () if dist is None else dist.terms:
+        lines.append(
+            f"disturbance (unknown to the estimator): {t.shape} on "
+            f"{config.plant.disturbance_names[t.channel]}, amplitude {t.amplitude:g}, active "
+            f"[{t.t_on:g}, {t.t_off:g})"
         )
     for label, spec, names in (
         ("process noise", sc.process_noise, config.plant.state_names),
@@ -219,6 +245,11 @@ def check_report(config: Config | str | Path) -> str:
     config = _as_config(config)
     plant = config.plant
     eqs = [f"  d{s}/dt = {e}" for s, e in zip(plant.state_names, plant.f, strict=True)]
+    for k, term in enumerate(plant.disturbance_terms or ()):
+        if term != 0:
+            eqs[k] += f"  + ({term})  [disturbance {', '.join(plant.disturbance_names)}: " + (
+                "in the simulated plant, not in the estimator's model]"
+            )
     outs = [f"  {y} = {e}" for y, e in zip(plant.output_names, plant.h, strict=True)]
     params = ", ".join(f"{k} = {v:g}" for k, v in plant.params.items()) or "none"
     lines = [

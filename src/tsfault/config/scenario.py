@@ -1,9 +1,10 @@
-"""``[[fault]]``, ``[noise]``, ``[measurement_noise]`` and ``[simulation]``: the scenario.
+"""``[[fault]]``, ``[[disturbance]]``, ``[noise]``, ``[measurement_noise]``, ``[simulation]``.
 
 Fault terms (:class:`~tsfault.sim.signals.FaultTerm`), with ``τ = t − t_ref`` and the term
 active for ``t_on ≤ t < t_off``: ``constant`` (amplitude), ``sine`` (amplitude, omega, phase),
 ``exp_rise`` (amplitude, rate), ``ramp`` (amplitude = slope). ``channel`` is an input name or a
-1-based index (default: the only input). ``t_ref`` defaults to ``t_on``.
+1-based index (default: the only input). ``t_ref`` defaults to ``t_on``. ``[[disturbance]]``
+terms take the same keys, with ``channel`` a disturbance name of ``[plant] disturbances``.
 """
 
 from __future__ import annotations
@@ -51,39 +52,56 @@ class ScenarioParts:
     eval_window: tuple[float, float]
 
 
-def _channel(sec: Section, plant: NonlinearPlant) -> int:
-    names = plant.input_names
+def _channel(sec: Section, names: tuple[str, ...], what: str = "input") -> int:
     if not sec.has("channel"):
         if len(names) == 1:
             return 0
         raise sec.fail(
-            f"is missing the key 'channel'; the plant has {len(names)} inputs: give an input "
+            f"is missing the key 'channel'; the plant has {len(names)} {what}s: give an {what} "
             f"name ({', '.join(repr(n) for n in names)}) or a 1-based index"
         )
     value = sec.raw("channel")
     if isinstance(value, str):
         if value not in names:
             raise sec.fail(
-                f"channel = {value!r} is not an input; expected one of {', '.join(names)} "
+                f"channel = {value!r} is not an {what}; expected one of {', '.join(names)} "
                 "(or a 1-based index)"
             )
         return names.index(value)
-    k = sec.integer("channel", hint="an input name or a 1-based index")
+    k = sec.integer("channel", hint=f"an {what} name or a 1-based index")
     if not 1 <= k <= len(names):
         raise sec.fail(
-            f"channel = {k}; expected 1..{len(names)} (1-based; inputs: {', '.join(names)})"
+            f"channel = {k}; expected 1..{len(names)} (1-based; {what}s: {', '.join(names)})"
         )
     return k - 1
 
 
 def parse_fault(secs: list[Section], plant: NonlinearPlant) -> FaultProfile | None:
+    """``[[fault]]``: the actuator fault on the plant's inputs (``None`` without a term)."""
+    return _profile(secs, plant.input_names, "input", "fault")
+
+
+def parse_disturbance(secs: list[Section], plant: NonlinearPlant) -> FaultProfile | None:
+    """``[[disturbance]]``: the disturbance inputs ``d(t)``, terms of the same shapes as a
+    fault's on the plant's declared ``disturbances`` (``None`` without a term)."""
+    if secs and not plant.disturbances:
+        raise secs[0].error(
+            "[[disturbance]] drives a disturbance input, but [plant] declares none; add "
+            'disturbances = ["d"] to [plant] and use d in its equations'
+        )
+    return _profile(secs, plant.disturbance_names, "disturbance", "disturbance")
+
+
+def _profile(
+    secs: list[Section], names: tuple[str, ...], what: str, table: str
+) -> FaultProfile | None:
     if not secs:
         return None
     if len(secs) > MAX_FAULT_TERMS:
-        raise secs[0].error(f"{len(secs)} [[fault]] terms; at most {MAX_FAULT_TERMS} allowed")
+        raise secs[0].error(f"{len(secs)} [[{table}]] terms; at most {MAX_FAULT_TERMS} allowed")
     terms = []
     for sec in secs:
-        shape = sec.string("shape", choices=tuple(_SHAPE_KEYS), hint="the fault's time shape")
+        shape = sec.string("shape", choices=tuple(_SHAPE_KEYS), hint=f"the {table}'s time shape")
         sec.check_keys((*FAULT_COMMON, *_SHAPE_KEYS[shape]), why=f" with shape = {shape!r}")
         t_on = sec.number("t_on", 0.0, minimum=0.0)
         t_off = sec.number("t_off", math.inf, allow_inf=True)
@@ -93,8 +111,8 @@ def parse_fault(secs: list[Section], plant: NonlinearPlant) -> FaultProfile | No
             terms.append(
                 FaultTerm(
                     shape,
-                    _channel(sec, plant),
-                    sec.number("amplitude", hint="the fault's size"),
+                    _channel(sec, names, what),
+                    sec.number("amplitude", hint=f"the {table}'s size"),
                     t_on=t_on,
                     t_off=t_off,
                     t_ref=sec.number("t_ref", t_on),
@@ -107,7 +125,7 @@ def parse_fault(secs: list[Section], plant: NonlinearPlant) -> FaultProfile | No
             raise
         except TsfaultError as exc:
             raise sec.wrap(exc) from None
-    return FaultProfile(plant.n_inputs, tuple(terms), "config")
+    return FaultProfile(len(names), tuple(terms), "config")
 
 
 def parse_noise(sec: Section | None, names: tuple[str, ...], what: str) -> NoiseSpec | None:
@@ -133,6 +151,7 @@ def parse_simulation(
     noise: NoiseSpec | None,
     meas: NoiseSpec | None,
     name: str,
+    disturbance: FaultProfile | None = None,
 ) -> ScenarioParts:
     sec.check_keys(SIMULATION_KEYS)
     n = plant.n_states
@@ -180,6 +199,7 @@ def parse_simulation(
             dt=dt,
             method=method,
             fault=fault,
+            disturbance=disturbance,
             process_noise=noise,
             measurement_noise=meas,
             seed=seed,

@@ -136,6 +136,14 @@ class Compensated:
     def reference(self):
         return getattr(self.nominal, "reference", None)
 
+    def state_names(self, plant) -> tuple[str, ...]:
+        """The nominal controller's own states (e.g. a PI controller's integrators)."""
+        names = getattr(self.nominal, "state_names", None)
+        return tuple(names(plant)) if names is not None else ()
+
+    def initial_state(self, plant) -> np.ndarray:
+        return self.nominal.initial_state(plant)
+
     #: The record block the loop adds for this controller: 1 where a channel is compensated.
     record = (("ftc_on", "ftc_on"),)
 

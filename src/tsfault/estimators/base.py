@@ -83,7 +83,9 @@ class Names:
     derivative estimator's; ``xe`` (n,) the state estimate ``x̂``; ``y`` (p,) the measured output;
     ``u`` (m,) the input; ``h`` (L,) the rule weights (7)-(8); ``d`` (a + 1, p) the output and its
     estimated derivatives, ``d[k, j] = y_j^{(k)}``; ``muhat`` (m,) the fault estimate (NaN without
-    a reconstruction).
+    a reconstruction); ``xc`` (n_c,) and ``dxc`` a controller's own states (e.g. the integrator
+    of :class:`tsfault.control.pi.PIController`) and their derivative, bound only for a
+    controller that has some.
     """
 
     t = "t"
@@ -98,6 +100,8 @@ class Names:
     h = "h"
     d = "d"
     muhat = "muhat"
+    xc = "xc"
+    dxc = "dxc"
 
 
 @dataclass(frozen=True)
@@ -105,10 +109,11 @@ class Param:
     """A parameter an estimator takes from a configuration (a TOML key), as plain data.
 
     ``kind``: ``"number"`` (with ``minimum``, ``below``, ``positive``), ``"choice"`` (one of
-    ``choices``) or ``"array"``; ``default`` ``None`` means "absent unless given".
+    ``choices``), ``"array"`` or ``"outputs"`` (output names in TOML, 0-based indices for the
+    estimator); ``default`` ``None`` means "absent unless given".
     """
 
-    kind: Literal["number", "choice", "array"]
+    kind: Literal["number", "choice", "array", "outputs"]
     default: Any = None
     minimum: float | None = None
     below: float | None = None
@@ -150,9 +155,12 @@ class Estimator(ABC):
 
     # -- construction from a description ---------------------------------------------------
     @classmethod
-    def applies_to(cls, plant, model: TSModel) -> str | None:
-        """``None`` if this kind of estimator can be built for ``plant`` and ``model``, else
-        the reason (checked before a design or a configuration builds one)."""
+    def applies_to(
+        cls, plant, model: TSModel, params: Mapping[str, Any] | None = None
+    ) -> str | None:
+        """``None`` if this kind of estimator can be built for ``plant`` and ``model`` (with the
+        configuration's ``params``, when given), else the reason (checked before a design or a
+        configuration builds one)."""
         return None
 
     @classmethod

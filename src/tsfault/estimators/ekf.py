@@ -150,7 +150,7 @@ class ExtendedKalmanFilter(Estimator):
 
     # -- construction ----------------------------------------------------------------------
     @classmethod
-    def applies_to(cls, plant, model) -> str | None:
+    def applies_to(cls, plant, model, params=None) -> str | None:
         """Observability of the state augmented with a random-walk fault at the plant's origin
         and for every rule's local model (PBH; docs/methods/ekf.md)."""
         return tun.observability_reason(plant, model, tun.FaultModel("random-walk", plant.n_inputs))

@@ -179,7 +179,7 @@ class FastAdaptiveFaultEstimator(Estimator):
     design_options = DESIGN_OPTIONS
 
     @classmethod
-    def applies_to(cls, plant, model) -> str | None:
+    def applies_to(cls, plant, model, params=None) -> str | None:
         from tsfault.design.fafe_lmi import fafe_reason
 
         return fafe_reason(model)

@@ -13,6 +13,11 @@ Two forms, both with the derivative filter (45) of time constant ``τ`` and orde
 
 The gains ``K_i`` are those of (56): ``Σ_i Σ_j h_i h_j (Ā_i − K_i C_j)`` stable; see
 :mod:`tsfault.design.observer_gains`.
+
+With more outputs than inputs (p > m), ``inverse_outputs`` chooses the outputs the inverse
+uses (at least m); without a choice the inverse is the left inverse (51+) of every output
+(:mod:`tsfault.inverse.linear`). The observer injects every output either way (``K_i`` is
+(n, p)).
 """
 
 from __future__ import annotations
@@ -51,13 +56,19 @@ TAU = MappingProxyType(
     {
         "tau": Param("number", 0.005, positive=True, help="filter (45) time constant, s"),
         **DERIVATIVE_PARAMS,
+        "inverse_outputs": Param(
+            "outputs",
+            help="the outputs the inverse uses (at least one per input); default every "
+            "output, with the left inverse (51+) when there are more outputs than inputs",
+        ),
     }
 )
 
 
-def design_56(model: TSModel, options, label: str) -> Design:
-    """LMI gains for (56), ``Ā_i − K_i C_j`` with ``Ā_i`` of the T–S inverse (50)-(51)."""
-    res = lmi_gains(ts_inverse(model).A_bar, model.C, options, f"{label} (56)")
+def design_56(model: TSModel, options, label: str, outputs=None) -> Design:
+    """LMI gains for (56), ``Ā_i − K_i C_j`` with ``Ā_i`` of the T–S inverse (50)-(51) on
+    ``outputs`` (every output if ``None``); ``C_j`` has every output (all are injected)."""
+    res = lmi_gains(ts_inverse(model, outputs=outputs).A_bar, model.C, options, f"{label} (56)")
     return Design(res.gains, {}, res)
 
 
@@ -69,6 +80,11 @@ def default_56(cls, plant, model):
     alpha = default_alpha(ts_inverse(model).A_bar, model.C)
     d = default_design(lambda o: design_56(model, o, "default"), alpha)
     return cls.build(plant, model, d.gains, name=cls.kind, premise_source="state", tau=0.005)
+
+
+def check_outputs(outputs) -> tuple[int, ...] | None:
+    """``inverse_outputs`` as a tuple of 0-based ints (``None``: every output)."""
+    return None if outputs is None else tuple(int(j) for j in outputs)
 
 
 def certificate_56(model: TSModel, gains, result, inverse: TSInverse | None = None) -> str:
@@ -94,7 +110,7 @@ class Strategy2Gains:
 
     @classmethod
     def design(cls, plant, model, params, options, *, label: str = "") -> Design:
-        return design_56(model, options, label)
+        return design_56(model, options, label, params.get("inverse_outputs"))
 
     @classmethod
     def default(cls, plant, model, scenario):
@@ -113,14 +129,15 @@ class TSInverseObserver(Strategy2Gains, FilteredDerivatives, Estimator):
     name: str = "s2-ts"
     derivative_kind: str = "filter"
     derivative_params: tuple[tuple[str, float], ...] = ()
+    inverse_outputs: tuple[int, ...] | None = None
     tunables = ("gains", "tau")
     kind = "s2-ts"
     description = "strategy 2, T–S form (52)-(53)"
 
     @classmethod
-    def applies_to(cls, plant, model) -> str | None:
+    def applies_to(cls, plant, model, params=None) -> str | None:
         try:
-            ts_inverse(model)
+            ts_inverse(model, outputs=(params or {}).get("inverse_outputs"))
         except TsfaultError as exc:
             return str(exc)
         return None
@@ -136,8 +153,10 @@ class TSInverseObserver(Strategy2Gains, FilteredDerivatives, Estimator):
     def __post_init__(self) -> None:
         init_observer(self, with_tau=True)
         self.check_derivative()
+        object.__setattr__(self, "inverse_outputs", check_outputs(self.inverse_outputs))
         if self.inverse is None:
-            object.__setattr__(self, "inverse", ts_inverse(self.model))
+            inverse = ts_inverse(self.model, outputs=self.inverse_outputs)
+            object.__setattr__(self, "inverse", inverse)
 
     @property
     def reconstruction(self) -> TSInverseReconstruction:
@@ -164,6 +183,7 @@ class NonlinearInverseObserver(Strategy2Gains, FilteredDerivatives, Estimator):
     name: str = "s2"
     derivative_kind: str = "filter"
     derivative_params: tuple[tuple[str, float], ...] = ()
+    inverse_outputs: tuple[int, ...] | None = None
     tunables = ("gains", "tau")
     kind = "s2"
     description = "strategy 2, nonlinear form (Remark 4)"
@@ -180,8 +200,10 @@ class NonlinearInverseObserver(Strategy2Gains, FilteredDerivatives, Estimator):
     def __post_init__(self) -> None:
         init_observer(self, with_tau=True)
         self.check_derivative()
+        object.__setattr__(self, "inverse_outputs", check_outputs(self.inverse_outputs))
         if self.inverse is None:
-            object.__setattr__(self, "inverse", nonlinear_inverse(self.plant))
+            inverse = nonlinear_inverse(self.plant, outputs=self.inverse_outputs)
+            object.__setattr__(self, "inverse", inverse)
 
     @property
     def reconstruction(self) -> NonlinearReconstruction:

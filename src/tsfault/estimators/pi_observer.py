@@ -215,7 +215,7 @@ class PIObserver(Estimator):
         return compile_tape(exprs, (*plant.states, *plant.inputs))
 
     @classmethod
-    def applies_to(cls, plant, model) -> str | None:
+    def applies_to(cls, plant, model, params=None) -> str | None:
         """The conditions with the constant exo-model (``λ = 0``); the configured exo-model is
         checked again when the observer is designed or built."""
         S, H = exo_model("constant", model.n_inputs)

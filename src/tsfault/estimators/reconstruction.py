@@ -2,7 +2,9 @@
 
 * :class:`TSInverseReconstruction` — the T–S inverse (53),
   ``μ̂ = Σ_i h_i D_i^{-1} (y_e^{(r)} − Γ_i x̂ − e_i) − u`` (with the typo of (53) corrected,
-  docs/paper-notes.md; ``e_i`` the offset of an affine model, emitted only when non-zero);
+  docs/paper-notes.md; ``e_i`` the offset of an affine model, emitted only when non-zero), on
+  the outputs the inverse uses (``D_i^+`` of (51+) for more outputs than inputs,
+  :mod:`tsfault.inverse.linear`);
 * :class:`NonlinearReconstruction` — the nonlinear inverse (40)/(46),
   ``μ̂ = g^{-1}(x̂, y, y_e', …, y_e^{(a)}) − u``, inlined from its expression tape.
 """
@@ -27,7 +29,9 @@ class TSInverseReconstruction(Reconstruction):
         """``μ̂ = Σ_i h_i D_i^{-1} (y_e^{(r)} − Γ_i x̂ − e_i) − u``; rules with ``h_i = 0``
         skipped, ``e_i`` only for an affine model."""
         inv = self.inverse
-        n, m, p, L = dims.n, dims.m, dims.p, dims.L
+        n, m, L = dims.n, dims.m, dims.L
+        outputs = inv.outputs or tuple(range(dims.p))
+        p = len(outputs)  # the outputs the inverse uses (a left inverse (51+) for p > m)
         Dinv = w.param("rec_Dinv", inv.Dinv)
         Gam = w.param("rec_Gam", inv.Gamma)
         off = w.param("rec_off", inv.offset) if inv.is_affine else None
@@ -40,8 +44,8 @@ class TSInverseReconstruction(Reconstruction):
         w.line(f"    {at(mh, 'a')} = 0.0")
         w.line(f"for i in range({L}):")
         w.line(f"    if {at(h, 'i')} != 0.0:")
-        for jj, r in enumerate(inv.r):  # the relative degrees are structure
-            w.line(f"        acc = {at(Names.d, int(r), jj)}")
+        for jj, r in enumerate(inv.r):  # the relative degrees and the outputs are structure
+            w.line(f"        acc = {at(Names.d, int(r), outputs[jj])}")
             w.line(f"        for b in range({n}):")
             w.line(f"            acc -= {at(Gam, 'i', jj, 'b')} * {at(Names.xe, 'b')}")
             if off is not None:

@@ -203,7 +203,7 @@ class SlidingModeObserver(FilteredDerivatives, Estimator):
         return cls(plant, model, gains, sliding, **{**PUBLISHED_SETTING, **kwargs})
 
     @classmethod
-    def applies_to(cls, plant, model) -> str | None:
+    def applies_to(cls, plant, model, params=None) -> str | None:
         try:
             rank_CB(model, require=True)
         except TsfaultError as exc:

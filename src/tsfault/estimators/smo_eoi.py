@@ -87,7 +87,7 @@ class EquivalentInjectionObserver(Estimator):
     design_options = DESIGN_OPTIONS
 
     @classmethod
-    def applies_to(cls, plant, model) -> str | None:
+    def applies_to(cls, plant, model, params=None) -> str | None:
         from tsfault.design.smo_eoi_lmi import smo_eoi_reason
 
         return smo_eoi_reason(model)

@@ -192,7 +192,7 @@ class UnknownInputObserver(FilteredDerivatives, Estimator):
 
     # -- construction ----------------------------------------------------------------------
     @classmethod
-    def applies_to(cls, plant, model) -> str | None:
+    def applies_to(cls, plant, model, params=None) -> str | None:
         try:
             st = uio_structure(model)
         except TsfaultError as exc:

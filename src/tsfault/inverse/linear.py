@@ -11,6 +11,18 @@ stacking the rows gives ``y^(r) = Γ x + D v`` (50) with the decoupling matrix `
 
     v = D^-1 (y^(r) - Γ x),     mu = D^-1 (y^(r) - Γ x) - u                (51)
 
+**More outputs than inputs** (p > m, beyond the paper). The inverse is built from a set ``T``
+of ``q >= m`` outputs: the rows of (49)-(50) for ``j`` in ``T`` give ``y_T^(r) = Γ_T x + D_T v``
+with ``D_T`` (q, m). ``T`` is the user's choice (``outputs``), by default every output. For
+``q = m``, (51) with ``D_T^-1``: exactly the square system of the chosen outputs. For ``q > m``
+and ``D_T`` of full column rank, the left inverse
+
+    v = D_T^+ (y_T^(r) - Γ_T x),    D_T^+ = (D_T' D_T)^-1 D_T'            (51+)
+
+(the Moore–Penrose pseudo-inverse, ``D_T^+ D_T = I_m``): exact whenever the derivatives obey
+(50) (a noise-free run with exact derivatives), the least-squares ``v`` otherwise. Every
+formula below then holds with ``D_T^+`` for ``D^-1`` (stored as ``Dinv``).
+
 The paper writes ``D`` and ``Γ`` without a rule index (``C^j A^k B`` of the blended model).
 Here they are computed **per rule** from ``(A_i, B_i, C_i)`` and blended with the weights
 ``h_i``: the rules must share one vector relative degree ``r`` (otherwise the stacked
@@ -43,7 +55,15 @@ import numpy as np
 from tsfault.errors import InvalidValueError, NotApplicableError, ShapeError
 from tsfault.model.ts_model import TSModel
 
-__all__ = ["TSInverse", "decoupling", "decoupling_offset", "relative_degree", "ts_inverse"]
+__all__ = [
+    "TSInverse",
+    "decoupling",
+    "decoupling_offset",
+    "inverse_outputs",
+    "left_inverse",
+    "relative_degree",
+    "ts_inverse",
+]
 
 
 def _matrix(name: str, value) -> np.ndarray:
@@ -162,14 +182,14 @@ class TSInverse:
 
     Attributes
     ----------
-    r : tuple of int, length p
-        Common vector relative degree of every rule.
-    D : array (L, p, m)
-        Decoupling matrices ``D_i`` (rows ``C_i^j A_i^(r_j-1) B_i``), (50).
-    Gamma : array (L, p, n)
+    r : tuple of int, length q
+        Common vector relative degree of every rule (of the outputs ``outputs``).
+    D : array (L, q, m)
+        Decoupling matrices ``D_i`` (rows ``C_i^j A_i^(r_j-1) B_i``, ``j`` in ``outputs``), (50).
+    Gamma : array (L, q, n)
         ``Γ_i`` (rows ``C_i^j A_i^r_j``), (50).
-    Dinv : array (L, m, p)
-        ``D_i^-1`` (p = m).
+    Dinv : array (L, m, q)
+        ``D_i^-1`` (q = m), or the left inverse ``D_i^+`` (51+) (q > m).
     A_bar : array (L, n, n)
         ``Ā_i = A_i - B_i D_i^-1 Γ_i``, (56).
     C : array (L, p, n)
@@ -178,8 +198,10 @@ class TSInverse:
         Condition numbers of the ``D_i``.
     model_name : str
         Name of the model it was built from.
-    offset : array (L, p)
+    offset : array (L, q)
         ``e_i`` (rows ``C_i^j A_i^(r_j-1) a_i``) of an affine model; zeros without ``a_i``.
+    outputs : tuple of int, length q
+        The 0-based outputs the inverse uses (every output unless chosen; ``q >= m``).
     """
 
     r: tuple[int, ...]
@@ -191,6 +213,7 @@ class TSInverse:
     cond: np.ndarray
     model_name: str = ""
     offset: np.ndarray | None = None
+    outputs: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         L, p = self.D.shape[0], self.D.shape[1]
@@ -207,6 +230,11 @@ class TSInverse:
         return bool(np.any(self.offset != 0.0))
 
     @property
+    def left(self) -> bool:
+        """True for the left inverse (51+) of more outputs than inputs."""
+        return self.D.shape[1] > self.D.shape[2]
+
+    @property
     def order(self) -> int:
         """Highest derivative order ``a = max r_j`` the filter (45) must provide."""
         return max(self.r)
@@ -218,7 +246,7 @@ class TSInverse:
     def local_inputs(self, x, y_r) -> np.ndarray:
         """Per-rule inverse ``v_i = D_i^-1 (y^(r) - Γ_i x - e_i)``, (51); shape (L, m).
 
-        ``x`` (n,), ``y_r`` (p,): entry ``j`` is ``y_j^(r_j)``.
+        ``x`` (n,), ``y_r`` (q,): entry ``k`` is ``y_j^(r_k)`` of output ``j = outputs[k]``.
         """
         xv = np.asarray(x, dtype=np.float64)
         yv = np.asarray(y_r, dtype=np.float64)
@@ -241,32 +269,59 @@ class TSInverse:
         return hv @ self.local_inputs(x, y_r)
 
 
-def ts_inverse(model: TSModel, *, cond_max: float = 1e8, tol: float = 1e-9) -> TSInverse:
+def inverse_outputs(outputs, p: int, m: int, name: str) -> tuple[int, ...]:
+    """The outputs an inverse uses: ``outputs`` (0-based, distinct, at least ``m``) or, when
+    ``None``, every output; NotApplicableError for fewer outputs than inputs."""
+    sel = tuple(range(p)) if outputs is None else tuple(int(j) for j in outputs)
+    if len(set(sel)) != len(sel) or any(not 0 <= j < p for j in sel):
+        raise InvalidValueError(
+            f"{name}: inverse outputs {list(sel)}; expected distinct indices in 0..{p - 1}"
+        )
+    if len(sel) < m:
+        which = f"the {len(sel)} chosen output(s)" if outputs is not None else f"p = {p} outputs"
+        raise NotApplicableError(
+            f"{name}: the inverse (51) recovers m = {m} inputs from {which}: it needs at least "
+            f"as many outputs as inputs (the decoupling matrix D must have full column rank m)"
+        )
+    return sel
+
+
+def left_inverse(d: np.ndarray) -> np.ndarray:
+    """``D^-1`` of a square ``D`` (q = m), else the left inverse ``(D' D)^-1 D'`` (51+)."""
+    if d.shape[0] == d.shape[1]:
+        return np.linalg.inv(d)
+    return np.linalg.solve(d.T @ d, d.T)
+
+
+def ts_inverse(
+    model: TSModel, *, outputs=None, cond_max: float = 1e8, tol: float = 1e-9
+) -> TSInverse:
     """Build the :class:`TSInverse` of ``model``, (47)-(51) and ``Ā_i`` of (56).
+
+    ``outputs`` (0-based indices, at least ``m``): the outputs the inverse uses; ``None``:
+    every output, with the left inverse (51+) when ``p > m`` (module doc).
 
     Raises
     ------
     NotApplicableError
-        ``p != m`` (``D_i`` must be square and invertible for (51)); a rule's output never sees
-        the input; the rules have different vector relative degrees (the rules and their
-        degrees are named); some ``D_i`` is singular or has condition number above
-        ``cond_max`` (the rule, 1-based, and its smallest singular value are named).
+        Fewer (chosen) outputs than inputs; a rule's output never sees the input; the rules
+        have different vector relative degrees (the rules and their degrees are named); some
+        ``D_i`` is rank-deficient or has condition number above ``cond_max`` (the rule,
+        1-based, and its smallest singular value are named).
     """
     if not isinstance(model, TSModel):
         raise InvalidValueError(f"model is {type(model).__name__}; expected a TSModel")
     if not (np.isfinite(cond_max) and cond_max > 1.0):
         raise InvalidValueError(f"cond_max is {cond_max!r}; expected a finite number > 1")
     name = model.name or "T–S model"
-    p, m = model.n_outputs, model.n_inputs
-    if p != m:
-        raise NotApplicableError(
-            f"{name}: the inverse (51) needs the decoupling matrix D (p x m) square and "
-            f"invertible; found p = {p} outputs and m = {m} inputs"
-        )
+    m = model.n_inputs
+    sel = inverse_outputs(outputs, model.n_outputs, m, name)
+    p = len(sel)
+    C = [np.asarray(model.C[i])[list(sel)] for i in range(model.n_rules)]
     degrees = []
     for i in range(model.n_rules):
         try:
-            degrees.append(relative_degree(model.A[i], model.B[i], model.C[i], tol=tol))
+            degrees.append(relative_degree(model.A[i], model.B[i], C[i], tol=tol))
         except NotApplicableError as exc:
             raise NotApplicableError(f"{name}, rule {i + 1}: {exc}") from None
     groups: dict[tuple[int, ...], list[int]] = {}
@@ -287,7 +342,7 @@ def ts_inverse(model: TSModel, *, cond_max: float = 1e8, tol: float = 1e-9) -> T
     cond = np.zeros(L)
     off = np.zeros((L, p))
     for i in range(L):
-        d[i], gam[i] = decoupling(model.A[i], model.B[i], model.C[i], r)
+        d[i], gam[i] = decoupling(model.A[i], model.B[i], C[i], r)
         sv = np.linalg.svd(d[i], compute_uv=False)
         smin, smax = float(sv[-1]), float(sv[0])
         if smin == 0.0 or smax / smin > cond_max:
@@ -298,10 +353,10 @@ def ts_inverse(model: TSModel, *, cond_max: float = 1e8, tol: float = 1e-9) -> T
                 f"number {cnd:.3e}); expected condition number <= cond_max = {cond_max:g}"
             )
         cond[i] = smax / smin
-        dinv[i] = np.linalg.inv(d[i])
+        dinv[i] = left_inverse(d[i])
         abar[i] = model.A[i] - model.B[i] @ dinv[i] @ gam[i]
         if model.is_affine:
-            off[i] = decoupling_offset(model.A[i], model.C[i], model.affine[i], r)
+            off[i] = decoupling_offset(model.A[i], C[i], model.affine[i], r)
     return TSInverse(
         r=r,
         D=_freeze(d),
@@ -312,4 +367,5 @@ def ts_inverse(model: TSModel, *, cond_max: float = 1e8, tol: float = 1e-9) -> T
         cond=_freeze(cond),
         model_name=name,
         offset=off,
+        outputs=sel,
     )

@@ -14,6 +14,14 @@ derivatives are affine in ``v``,
 and ``D(x)`` is invertible, the inverse (40) is ``v = g^-1(x, y^(r)) = D(x)^-1 (y^(r) - a(x))``
 and the fault is ``mu = v - u`` (44), (46).
 
+**More outputs than inputs** (p > m, beyond the paper): the inverse uses a set ``T`` of
+``q >= m`` outputs (chosen, or every output), ``y_T^(r) = a_T(x) + D_T(x) v`` with ``D_T``
+(q, m). For ``q = m`` it is (40) of the square system of those outputs; for ``q > m``, the left
+inverse ``v = D_T(x)^+ (y_T^(r) - a_T(x))``, ``D_T^+ = (D_T' D_T)^-1 D_T'`` (51+ of
+:mod:`tsfault.inverse.linear`), exact when the derivatives obey the equation (noise-free, exact
+derivatives) and the least-squares ``v`` otherwise; ``D_T(x)`` must have full column rank on
+the region.
+
 The compiled loop evaluates the inverse on the input vector ``[x (n), d_0 (p), d_1 (p), ...,
 d_a (p)]`` (``a = max r_j``; ``d_k`` the k-th filtered derivatives of (45), ``d_0 = y``), whose
 symbols are :attr:`NonlinearInverse.input_symbols` (``y{j+1}_d{k}`` for output ``j``, order
@@ -29,7 +37,7 @@ import numpy as np
 import sympy as sp
 
 from tsfault.errors import InvalidValueError, NotApplicableError
-from tsfault.inverse.linear import relative_degree
+from tsfault.inverse.linear import inverse_outputs, relative_degree
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.tape import Tape, compile_tape
 from tsfault.model.ts_model import TSModel
@@ -115,6 +123,17 @@ def _inverse_matrix(d: sp.Matrix, cheap: bool) -> sp.Matrix:
     return out
 
 
+def _left_inverse_matrix(d: sp.Matrix, cheap: bool) -> sp.Matrix:
+    """``d^-1`` of a square ``d``, else the left inverse ``(d' d)^-1 d'`` (q > m, (51+))."""
+    if d.shape[0] == d.shape[1]:
+        return _inverse_matrix(d, cheap)
+    gram = d.T * d
+    if cheap:
+        gram = gram.applyfunc(sp.cancel)
+    out = _inverse_matrix(gram, cheap) * d.T
+    return out.applyfunc(sp.cancel) if cheap else out
+
+
 @dataclass(frozen=True, eq=False)
 class NonlinearInverse:
     """Inverse ``v = D(x)^-1 (y^(r) - a(x))`` of a plant, (37)-(40); ``mu = v - u`` (44).
@@ -122,8 +141,8 @@ class NonlinearInverse:
     Attributes
     ----------
     plant_name : str
-    relative_degree : tuple of int, length p
-        ``r_j`` per output.
+    relative_degree : tuple of int, length q
+        ``r_j`` per output the inverse uses (:attr:`outputs`).
     order : int
         ``a = max r_j``: the filter (45) must deliver derivatives up to order ``a``.
     states : tuple of sympy.Symbol, length n
@@ -135,16 +154,19 @@ class NonlinearInverse:
     exprs : tuple of sympy.Expr, length m
         ``v = g^-1(x, y, ..., y^(a))`` in :attr:`input_symbols` (parameters substituted); only
         ``x`` and the symbols of ``y_j^(r_j)`` occur.
-    D_expr : sympy.ImmutableMatrix (p, m)
+    D_expr : sympy.ImmutableMatrix (q, m)
         Decoupling matrix ``D(x) = d y^(r) / dv``.
-    a_expr : sympy.ImmutableMatrix (p, 1)
+    a_expr : sympy.ImmutableMatrix (q, 1)
         ``a(x) = y^(r)`` at ``v = 0``.
-    lie_derivatives : tuple (length p) of tuples of sympy.Expr
+    lie_derivatives : tuple (length q) of tuples of sympy.Expr
         ``(y_j^(0), ..., y_j^(r_j))`` in ``x`` and the plant's input symbols ``v``.
     min_singular_value : float
         Smallest singular value of ``D(x)`` over the checked samples.
     worst_point : array (n,)
         The sample where it occurred.
+    outputs : tuple of int, length q
+        The 0-based outputs the inverse uses (every output unless chosen); ``q > m``: the left
+        inverse.
     """
 
     plant_name: str
@@ -159,6 +181,7 @@ class NonlinearInverse:
     lie_derivatives: tuple[tuple[sp.Expr, ...], ...]
     min_singular_value: float
     worst_point: np.ndarray
+    outputs: tuple[int, ...] = ()
 
     @property
     def n_states(self) -> int:
@@ -166,7 +189,8 @@ class NonlinearInverse:
 
     @property
     def n_outputs(self) -> int:
-        return len(self.relative_degree)
+        """The plant's number of outputs ``p`` (the derivatives the inverse is fed)."""
+        return (len(self.input_symbols) - self.n_states) // (self.order + 1)
 
     def tape(self) -> Tape:
         """The inverse compiled to a :class:`~tsfault.model.tape.Tape` on :attr:`input_symbols`."""
@@ -196,8 +220,12 @@ def nonlinear_inverse(
     seed: int | np.random.Generator = 0,
     sv_tol: float = 1e-8,
     simplify: bool = True,
+    outputs=None,
 ) -> NonlinearInverse:
     """The inverse system of ``plant``, (37)-(40) and Remark 4.
+
+    ``outputs`` (0-based indices, at least ``m``): the outputs the inverse uses; ``None``:
+    every output, with the left inverse (module doc) when ``p > m``.
 
     ``max_order`` (default ``n``) bounds the number of Lie derivatives per output. Dependence
     on ``v`` is structural (after sympy's automatic simplification): a dependence that
@@ -213,7 +241,8 @@ def nonlinear_inverse(
     Raises
     ------
     NotApplicableError
-        ``p != m``; an output does not depend on the input within ``max_order`` derivatives;
+        Fewer (chosen) outputs than inputs; a used output does not depend on the input within
+        ``max_order`` derivatives;
         ``y^(r)`` is not affine in ``v`` (the input enters non-affinely); ``D(x)`` singular,
         ill-conditioned or not finite at a sample (the point and the value are named).
     """
@@ -227,11 +256,7 @@ def nonlinear_inverse(
         raise InvalidValueError(f"max_order is {max_order!r}; expected an integer >= 1")
     if not (math.isfinite(sv_tol) and sv_tol > 0):
         raise InvalidValueError(f"sv_tol is {sv_tol!r}; expected a finite number > 0")
-    if p != m:
-        raise NotApplicableError(
-            f"plant {name!r}: the inverse (40) needs as many outputs as inputs so that D(x) "
-            f"(p x m) is square and invertible; found p = {p}, m = {m}"
-        )
+    sel = inverse_outputs(outputs, p, m, f"plant {name!r}")
 
     x = sp.Matrix(plant.states)
     v = tuple(plant.inputs)
@@ -241,7 +266,8 @@ def nonlinear_inverse(
 
     degrees: list[int] = []
     chains: list[list[sp.Expr]] = []
-    for j, hj in enumerate(plant.h):
+    for j in sel:
+        hj = plant.h[j]
         chain = [hj]
         phi = hj
         r_j = None
@@ -264,7 +290,7 @@ def nonlinear_inverse(
     d_sym = top.jacobian(sp.Matrix(v))
     bad = sorted({s.name for s in d_sym.free_symbols & set(v)})
     if bad:
-        rows = [j + 1 for j in range(p) if d_sym.row(j).free_symbols & set(v)]
+        rows = [sel[k] + 1 for k in range(len(sel)) if d_sym.row(k).free_symbols & set(v)]
         raise NotApplicableError(
             f"plant {name!r}: the input enters non-affinely: y^(r) of output(s) {rows} is not "
             f"affine in {bad} (d y^(r)/dv still depends on them); the inverse (40) in the form "
@@ -272,7 +298,7 @@ def nonlinear_inverse(
         )
     a_sym = top.xreplace(zero_v)
 
-    dinv_sym = _inverse_matrix(d_sym, simplify)
+    dinv_sym = _left_inverse_matrix(d_sym, simplify)
     offset = dinv_sym * a_sym
     if simplify:
         offset = offset.applyfunc(sp.cancel)
@@ -285,7 +311,7 @@ def nonlinear_inverse(
             f"plant {name!r}: symbol name(s) {clash} clash with the derivative symbols "
             "y{j}_d{k}; expected states, inputs and parameters with other names"
         )
-    top_syms = sp.Matrix([dsyms[r_j][j] for j, r_j in enumerate(degrees)])
+    top_syms = sp.Matrix([dsyms[r_j][j] for j, r_j in zip(sel, degrees, strict=True)])
     exprs = dinv_sym * top_syms - offset
     exprs = tuple(sp.sympify(e).xreplace(pmap) for e in exprs)
     d_num = sp.ImmutableMatrix(d_sym.xreplace(pmap))
@@ -307,6 +333,7 @@ def nonlinear_inverse(
         lie_derivatives=lie,
         min_singular_value=smin,
         worst_point=worst,
+        outputs=sel,
     )
 
 

@@ -58,6 +58,38 @@ def _as_expr(value: Any, what: str) -> sp.Expr:
     return sp.Integer(int(value)) if isinstance(value, int | np.integer) else sp.Float(value)
 
 
+def _split_disturbances(
+    name: str, f: tuple[sp.Expr, ...], states, dist: tuple[sp.Symbol, ...], given
+) -> tuple[tuple[sp.Expr, ...], tuple[sp.Expr, ...] | None]:
+    """``(f(x, v, 0), f_d)``: the model without the disturbances and what they add.
+
+    ``f`` using ``dist`` is split (``f_d = f - f(x, v, 0)``); ``given`` terms (with ``f`` free
+    of ``dist``, as :func:`dataclasses.replace` passes them back) are kept as they are."""
+    if not dist:
+        if given is not None:
+            raise InvalidValueError(
+                f"NonlinearPlant {name!r} has disturbance_terms but no disturbances"
+            )
+        return f, None
+    zero = {s: sp.Integer(0) for s in dist}
+    nominal = tuple(e.xreplace(zero) for e in f)
+    split = tuple(e - e0 for e, e0 in zip(f, nominal, strict=True))
+    if given is None:
+        return nominal, split
+    terms = tuple(_as_expr(e, f"NonlinearPlant {name!r} disturbance_terms") for e in given)
+    if len(terms) != len(states):
+        raise ShapeError(
+            f"NonlinearPlant {name!r} disturbance_terms has {len(terms)} components; "
+            f"expected {len(states)} (one per state)"
+        )
+    if any(e != 0 for e in split):
+        raise InvalidValueError(
+            f"NonlinearPlant {name!r}: f uses the disturbances and disturbance_terms is given "
+            "too; give one of them"
+        )
+    return f, terms
+
+
 def _as_symbols(values: Any, what: str) -> tuple[sp.Symbol, ...]:
     try:
         items = tuple(values)
@@ -99,6 +131,15 @@ class NonlinearPlant:
         checking properties (e.g. the decoupling matrix ``D(x)``) on the region.
     output_names : tuple of str, or None
         Output names; default ``("y1", ..., "yp")``.
+    disturbances : tuple of sympy.Symbol, length q
+        Disturbance inputs ``d``: signals that enter the dynamics but are neither actuated nor
+        faulted (a load torque, an inflow). ``f`` may use them; it is then split into the
+        model ``f(x, v) = f(x, v, 0)`` that estimators and T–S models see (``d`` is unknown
+        to them, modelled as 0) and :attr:`disturbance_terms`. Default none.
+    disturbance_terms : tuple of sympy.Expr, length n, or None
+        ``f_d(x, v, d) = f(x, v, d) - f(x, v, 0)``: what ``d`` adds to ``x'``. Filled by the
+        split above; given directly, ``f`` must not use ``d``. The simulator integrates
+        ``x' = f(x, v) + f_d(x, v, d)`` (:meth:`f_disturbed_tape`).
 
     Raises
     ------
@@ -119,6 +160,8 @@ class NonlinearPlant:
     params: Mapping[str, float] = field(default_factory=dict)
     bounds: tuple[tuple[float, float], ...] | None = None
     output_names: tuple[str, ...] | None = None
+    disturbances: tuple[sp.Symbol, ...] = ()
+    disturbance_terms: tuple[sp.Expr, ...] | None = None
     _cache: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     # construction and validation ----------------------------------------------------------
@@ -186,8 +229,20 @@ class NonlinearPlant:
                     )
                 seen[nm] = kind
 
+        dist = _as_symbols(self.disturbances, f"NonlinearPlant {name!r} disturbances")
+        f, f_d = _split_disturbances(name, f, states, dist, self.disturbance_terms)
+        for nm in (s.name for s in dist):
+            if nm in seen:
+                raise InvalidValueError(
+                    f"NonlinearPlant {name!r}: name {nm!r} is used by a {seen[nm]} and a "
+                    "disturbance; expected unique names"
+                )
+            seen[nm] = "disturbance"
         self._check_symbols(name, "f", f, set(states) | set(inputs), params)
         self._check_symbols(name, "h", h, set(states), params)
+        if f_d is not None:
+            allowed = set(states) | set(inputs) | set(dist)
+            self._check_symbols(name, "disturbance_terms", f_d, allowed, params)
 
         bounds = None
         if self.bounds is not None:
@@ -228,6 +283,8 @@ class NonlinearPlant:
         object.__setattr__(self, "params", types.MappingProxyType(params))
         object.__setattr__(self, "bounds", bounds)
         object.__setattr__(self, "output_names", output_names)
+        object.__setattr__(self, "disturbances", dist)
+        object.__setattr__(self, "disturbance_terms", f_d)
 
     @staticmethod
     def _check_symbols(
@@ -273,6 +330,8 @@ class NonlinearPlant:
                 tuple(sorted(self.params.items())),
                 self.bounds,
                 self.output_names,
+                self.disturbances,
+                self.disturbance_terms,
             )
         )
 
@@ -293,6 +352,16 @@ class NonlinearPlant:
         return len(self.h)
 
     @property
+    def n_disturbances(self) -> int:
+        """Number of disturbance inputs ``q`` (0 without)."""
+        return len(self.disturbances)
+
+    @property
+    def disturbance_names(self) -> tuple[str, ...]:
+        """Names of the disturbance symbols."""
+        return tuple(s.name for s in self.disturbances)
+
+    @property
     def state_names(self) -> tuple[str, ...]:
         """Names of the state symbols."""
         return tuple(s.name for s in self.states)
@@ -307,9 +376,9 @@ class NonlinearPlant:
         """``{symbol: Float(value)}`` for every parameter symbol occurring in ``f`` or ``h``."""
         if "param_map" not in self._cache:
             symbols: set[sp.Symbol] = set()
-            for e in (*self.f, *self.h):
+            for e in (*self.f, *self.h, *(self.disturbance_terms or ())):
                 symbols |= e.free_symbols
-            declared = set(self.states) | set(self.inputs)
+            declared = set(self.states) | set(self.inputs) | set(self.disturbances)
             self._cache["param_map"] = {
                 s: sp.Float(self.params[s.name])
                 for s in symbols
@@ -355,6 +424,12 @@ class NonlinearPlant:
                 tape = compile_tape(self.f_numeric(), xu)
             elif key == "output":
                 tape = compile_tape(self.h_numeric(), self.states)
+            elif key == "rhs_d":
+                pm = self._param_map()
+                f_d = [e.xreplace(pm) for e in self.disturbance_terms or ()]
+                f_d = f_d or [sp.Integer(0)] * self.n_states
+                full = [a + b for a, b in zip(self.f_numeric(), f_d, strict=True)]
+                tape = compile_tape(full, (*xu, *self.disturbances))
             else:  # "jacobians", row-major blocks df/dx, df/du, dh/dx
                 fx, fu, hx = self.jacobian_exprs()
                 tape = compile_tape([*fx, *fu, *hx], xu)
@@ -364,6 +439,11 @@ class NonlinearPlant:
     def f_tape(self) -> Tape:
         """``f`` compiled over ``[x, v]`` with ``v = u + mu`` (2): what the simulator runs."""
         return self._tape("rhs")
+
+    def f_disturbed_tape(self) -> Tape:
+        """``f + f_d`` compiled over ``[x, v, d]``: the plant with its disturbance inputs, what
+        the simulator runs when the plant has some (:attr:`disturbances`)."""
+        return self._tape("rhs_d")
 
     def h_tape(self) -> Tape:
         """``h`` compiled over ``[x]``."""
@@ -382,16 +462,19 @@ class NonlinearPlant:
             )
         return arr
 
-    def rhs(self, x: Any, u: Any, mu: Any = None) -> np.ndarray:
-        """``f(x, u + mu)``, paper (2); shape (n,).
+    def rhs(self, x: Any, u: Any, mu: Any = None, d: Any = None) -> np.ndarray:
+        """``f(x, u + mu)``, paper (2), plus ``f_d(x, u + mu, d)`` if ``d`` is given; shape (n,).
 
-        ``x`` has shape (n,), ``u`` and ``mu`` (default zero) shape (m,).
+        ``x`` has shape (n,), ``u`` and ``mu`` (default zero) shape (m,), ``d`` (q,).
         """
         xv = self._vector(x, self.n_states, "x")
         v = self._vector(u, self.n_inputs, "u")
         if mu is not None:
             v = v + self._vector(mu, self.n_inputs, "mu")
-        return self._tape("rhs")(np.concatenate([xv, v]))
+        if d is None:
+            return self._tape("rhs")(np.concatenate([xv, v]))
+        dv = self._vector(d, self.n_disturbances, "d")
+        return self._tape("rhs_d")(np.concatenate([xv, v, dv]))
 
     def output(self, x: Any) -> np.ndarray:
         """``h(x)``, paper (2); ``x`` shape (n,), result shape (p,)."""

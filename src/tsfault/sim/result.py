@@ -41,6 +41,8 @@ class SimulationResult:
     method: str = "rk4"
     wall_time_s: float = 0.0
     extra_states: np.ndarray | None = field(default=None, repr=False)
+    #: a controller's own states (n_t, n_c), e.g. the integrator of a PI controller
+    controller_states: np.ndarray | None = field(default=None, repr=False)
     #: further recorded signals by name (n_t, width), e.g. ``ftc_on`` of a compensated loop
     extra_signals: dict[str, np.ndarray] = field(default_factory=dict, repr=False, compare=False)
     meta: dict[str, Any] = field(default_factory=dict, compare=False)

@@ -15,13 +15,16 @@ shape          value                           parameters
 Noise follows Simulink's *Band-Limited White Noise* block, which the paper names ("band-limited
 white noise with power 0.001"): a sequence of independent normal samples held over the sample
 time ``T_s`` with variance ``power / T_s``, so that its spectral density is ``power``.
+
+Disturbance inputs ``d(t)`` (signals that enter the plant but are neither actuated nor faulted)
+are profiles of the same terms on their own channels (:func:`with_disturbances`).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -213,6 +216,36 @@ def noise_table(
     if spec is None:
         return np.zeros((1, width)), math.inf
     return spec.samples(t_final, width, rng), spec.sample_time
+
+
+def with_disturbances(
+    fault: FaultProfile, disturbance: FaultProfile | Sequence[FaultTerm] | None, n_dist: int
+) -> FaultProfile:
+    """One signal table for the compiled loop: the fault on channels ``0 .. m - 1`` and the
+    disturbance inputs ``d`` (a profile on ``n_dist`` channels) on ``m .. m + n_dist - 1``.
+
+    ``fault`` itself when the plant has no disturbance inputs; ShapeError for a disturbance
+    profile without them or with another number of channels."""
+    if disturbance is None and n_dist == 0:
+        return fault
+    if n_dist == 0:
+        raise ShapeError(
+            "the scenario gives a disturbance, but the plant declares no disturbance inputs "
+            '(in TOML: disturbances = ["d"] in [plant]; in Python: NonlinearPlant(..., '
+            "disturbances=(d,)))"
+        )
+    if disturbance is None:
+        disturbance = FaultProfile(n_dist, (), "none")
+    elif not isinstance(disturbance, FaultProfile):
+        disturbance = FaultProfile(n_dist, tuple(disturbance))
+    if disturbance.n_channels != n_dist:
+        raise ShapeError(
+            f"disturbance profile has {disturbance.n_channels} channel(s); the plant has "
+            f"{n_dist} disturbance input(s)"
+        )
+    m = fault.n_channels
+    shifted = tuple(replace(t, channel=t.channel + m) for t in disturbance.terms)
+    return FaultProfile(m + n_dist, fault.terms + shifted, fault.name)
 
 
 def as_profile(profile: FaultProfile | Sequence[FaultTerm] | None, n_channels: int) -> FaultProfile:

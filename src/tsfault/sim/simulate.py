@@ -19,8 +19,14 @@ from tsfault.model.plant import NonlinearPlant, not_a_plant
 from tsfault.sim.premise_check import premise_source, undefined_premise
 from tsfault.sim.result import SimulationResult
 from tsfault.sim.runtime import EULER, RK4, STATUS_NONFINITE, STATUS_OK
-from tsfault.sim.signals import FaultProfile, NoiseSpec, as_profile, noise_table
-from tsfault.sim.specialise import Kernel, specialise
+from tsfault.sim.signals import (
+    FaultProfile,
+    NoiseSpec,
+    as_profile,
+    noise_table,
+    with_disturbances,
+)
+from tsfault.sim.specialise import Kernel, controller_state_names, specialise
 
 if TYPE_CHECKING:
     from tsfault.model.ts_model import TSModel
@@ -34,6 +40,8 @@ ALL_METHODS = (*METHODS, "radau")
 class Scenario:
     """What happens to the plant: horizon, step, initial state, fault and noise.
 
+    ``disturbance``: the plant's disturbance inputs ``d(t)`` (a :class:`FaultProfile` on its
+    ``q`` disturbance channels; zero if ``None``), which enter ``f`` but no estimator sees.
     ``process_noise`` is added to ``ẋ`` on its state channels (the paper's ``ω(t)``);
     ``measurement_noise`` to ``y``. ``seed`` seeds a :class:`numpy.random.Generator`.
     ``bound``: a state (plant, estimator or filter) whose magnitude exceeds it stops the run as
@@ -58,6 +66,7 @@ class Scenario:
     name: str = ""
     meta: dict = field(default_factory=dict, compare=False)
     allow_partial_step: bool = False
+    disturbance: FaultProfile | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "x0", tuple(float(v) for v in np.atleast_1d(self.x0)))
@@ -163,6 +172,8 @@ class Prepared:
     def state_name(self, i: int) -> str:
         """Name of component ``i`` of the augmented state."""
         blocks, est = self.kernel.states, self.estimator
+        if "xc" in blocks and i >= blocks["xc"].offset:
+            return controller_state_names(self.controller, self.plant)[i - blocks["xc"].offset]
         if i < blocks["xs"].offset or est is None:
             return f"state {self.plant.state_names[i]}"
         if i < blocks["xd"].offset:
@@ -319,7 +330,9 @@ def bind(
     augmented state, bound, fault and noise signals (drawn from the scenario's seed)."""
     n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
     check_size(kernel, scenario, n, p)
-    fault = as_profile(scenario.fault, m)
+    fault = with_disturbances(
+        as_profile(scenario.fault, m), scenario.disturbance, plant.n_disturbances
+    )
     rng = np.random.default_rng(scenario.seed)
     W, dt_w = noise_table(scenario.process_noise, scenario.t_final, n, rng)
     V, dt_v = noise_table(scenario.measurement_noise, scenario.t_final, p, rng)
@@ -328,6 +341,8 @@ def bind(
         parts.append(estimator.initial_state(plant, scenario.x0, xhat0))
         if estimator.derivative is not None:  # at rest on the initial output
             parts.append(estimator.derivative.initial_state(plant.output(scenario.x0)))
+    if "xc" in kernel.states:
+        parts.append(np.asarray(controller.initial_state(plant), dtype=float).reshape(-1))
     s0 = np.concatenate(parts)
     if s0.shape[0] != kernel.states.size:
         raise ShapeError(f"xhat0 gives {s0.shape[0]} states; expected {kernel.states.size}")
@@ -489,6 +504,7 @@ def package(
         method=method,
         wall_time_s=wall,
         extra_states=k.block(S, "xd"),
+        controller_states=k.block(S, "xc") if "xc" in k.states else S[:, :0],
         extra_signals={r: k.signal(R, r) for r in k.record.blocks if r not in _SIGNALS},
         meta={
             "scenario": scenario.name,

@@ -15,12 +15,19 @@ equations, each reading what the previous ones wrote):
 6. the derivative estimate ``d[k] ≈ y^{(k)}`` (e.g. the filter (45));
 7. the fault reconstruction ``μ̂`` (e.g. (53) or (46));
 8. the estimator's dynamics;
-9. the plant ``ẋ = f(x, u + μ) + ω`` (2) (frozen in data mode);
+9. the plant ``ẋ = f(x, u + μ) + ω`` (2), with ``+ f_d(x, u + μ, d)`` for a plant with
+   disturbance inputs ``d`` (frozen in data mode);
 
-and records ``[u, y, μ, μ̂]``. The module (:mod:`tsfault.sim.loop_template` around the
-generated ``rhs``) is cached on disk by a hash of its source (:mod:`tsfault.sim.kernel_cache`);
-everything a study varies is in the run-time vectors ``pf``/``pi`` and the signal tuple, so a
-sweep or a Monte Carlo reuses the compiled code.
+and records ``[u, y, μ, μ̂]`` (and ``d``). The disturbances ``d(t)`` are terms of the same
+signal table as the fault, on channels ``m .. m + q - 1`` of the work block ``mu``: the plant
+reads them, no estimator does (``d`` is unknown to every estimator). A controller with its own
+states (integral action) gets the block ``xc`` of the augmented state.
+
+The module (:mod:`tsfault.sim.loop_template` around the generated ``rhs``) is cached on disk
+by a hash of its source (:mod:`tsfault.sim.kernel_cache`); everything a study varies is in the
+run-time vectors ``pf``/``pi`` and the signal tuple, so a sweep or a Monte Carlo reuses the
+compiled code. A setup without disturbances and controller states generates the source it
+generated before these existed (the same kernel, from the same cache entry).
 """
 
 from __future__ import annotations
@@ -56,8 +63,8 @@ class Kernel:
     module: ModuleType
     key: str
     source: str
-    states: Layout  # blocks "x", "xs" (estimator), "xd" (derivative estimator)
-    record: Layout  # blocks "u", "y", "mu", "muhat"
+    states: Layout  # blocks "x", "xs" (estimator), "xd" (derivative estimator), "xc" (controller)
+    record: Layout  # blocks "u", "y", "mu", "muhat" (and "dist", the disturbances)
     pf: np.ndarray
     pi: np.ndarray
     has_update: bool = False  # the module's ``update`` is the estimator's discrete update
@@ -111,19 +118,23 @@ def _specialise(plant, estimator, controller, model, mode: str) -> Kernel:
     deriv = estimator.derivative if estimator is not None else None
     n_e = len(estimator.state_names(plant)) if estimator is not None else 0
     n_d = deriv.n_states(p) if deriv is not None else 0
+    n_c = len(controller_state_names(controller, plant)) if mode == "closed-loop" else 0
     states = Layout("s")
-    for name, size in (("x", n), ("xs", n_e), ("xd", n_d)):
+    for name, size in (("x", n), ("xs", n_e), ("xd", n_d), *((("xc", n_c),) if n_c else ())):
         states.add(name, size)
     record = Layout("rec")
     extra = _extra_records(controller, mode)
     for name, size in (("u", m), ("y", p), ("mu", m), ("muhat", m), *((r, m) for r, _ in extra)):
         record.add(name, size)
+    if plant.n_disturbances and mode == "closed-loop":
+        record.add("dist", plant.n_disturbances)
 
     w = CodeWriter()
     for name, block in states.blocks.items():
         if name != "x" or mode != "data-x":  # data-x: x is the recorded state (a work block)
             w.bind(name, "s", block)
-        w.bind({"x": "dx", "xs": Names.dxs, "xd": Names.dds}[name], "ds", block)
+        derivative = {"x": "dx", "xs": Names.dxs, "xd": Names.dds, "xc": Names.dxc}[name]
+        w.bind(derivative, "ds", block)
     for name, block in record.blocks.items():
         w.bind(f"rec_{name}", "rec", block)
     _emit_rhs(w, plant, estimator, controller, model, dims, mode)
@@ -146,8 +157,10 @@ def _specialise(plant, estimator, controller, model, mode: str) -> Kernel:
 
 def _emit_rhs(w: CodeWriter, plant, estimator, controller, model, dims: Dims, mode: str):
     n, m, p = dims.n, dims.m, dims.p
+    q = plant.n_disturbances if mode == "closed-loop" else 0
     N, at = Names, w.at
-    for name, size in (("y", p), ("u", m), ("mu", m), ("muhat", m), ("xe", n), ("h", dims.L)):
+    # "mu" holds the fault (m,) and, after it, the disturbance inputs d (q,): one signal table
+    for name, size in (("y", p), ("u", m), ("mu", m + q), ("muhat", m), ("xe", n), ("h", dims.L)):
         w.work(name, size)
     deriv = estimator.derivative if estimator is not None else None
     w.work("d", ((deriv.order if deriv else 0) + 1, p))
@@ -188,7 +201,9 @@ def _emit_rhs(w: CodeWriter, plant, estimator, controller, model, dims: Dims, mo
     # 5. the fault
     if mode == "closed-loop":
         w.comment("fault mu(t), active terms taken at the step start")
-        for a in range(m):
+        if q:
+            w.comment(f"mu[{m}:{m + q}]: the disturbance inputs d(t), not seen by the estimator")
+        for a in range(m + q):
             w.line(f"{at('mu', a)} = 0.0")
         w.line("for k in range(FK.shape[0]):")
         w.line(f"    {at('mu', 'FC[k]')} += fault_term(t, t_step, FK[k], FP[k, 0], FP[k, 1], "
@@ -214,10 +229,15 @@ def _emit_rhs(w: CodeWriter, plant, estimator, controller, model, dims: Dims, mo
         after(w, dims)
     # 9. the plant
     if mode == "closed-loop":
-        w.comment("plant x' = f(x, u + mu) + w (2)")
         vin = [f"{at(N.u, a)} + {at('mu', a)}" for a in range(m)]
         w.line("iw = held_index(W.shape[0], dt_w, t_step)")
-        w.tape(plant.f_tape(), "f_", [at(N.x, b) for b in range(n)] + vin,
+        if q:
+            w.comment("plant x' = f(x, u + mu) + f_d(x, u + mu, d) + w (2)")
+            tape, vin = plant.f_disturbed_tape(), vin + [at("mu", m + k) for k in range(q)]
+        else:
+            w.comment("plant x' = f(x, u + mu) + w (2)")
+            tape = plant.f_tape()
+        w.tape(tape, "f_", [at(N.x, b) for b in range(n)] + vin,
                [f"fx{r}" for r in range(n)])  # fmt: skip
         for r in range(n):
             w.line(f"{at('dx', r)} = fx{r} + W[iw, {r}]")
@@ -226,8 +246,18 @@ def _emit_rhs(w: CodeWriter, plant, estimator, controller, model, dims: Dims, mo
             w.line(f"{at('dx', r)} = 0.0")
     sources = [(name, name) for name in ("u", "y", "mu", "muhat")]
     for name, work in sources + list(_extra_records(controller, mode)):
-        for q in range(w.names[f"rec_{name}"][1].size):
-            w.line(f"{at(f'rec_{name}', q)} = {at(work, q)}")
+        for k in range(w.names[f"rec_{name}"][1].size):
+            w.line(f"{at(f'rec_{name}', k)} = {at(work, k)}")
+    for k in range(q):
+        w.line(f"{at('rec_dist', k)} = {at('mu', m + k)}")
+
+
+def controller_state_names(controller, plant) -> tuple[str, ...]:
+    """The names of a controller's own states (its ``state_names(plant)``; none for a static
+    law): block ``"xc"`` of the augmented state, after the derivative estimator's, which the
+    controller's ``emit`` reads as ``xc`` and whose derivative it writes into ``dxc``."""
+    names = getattr(controller, "state_names", None)
+    return tuple(names(plant)) if names is not None else ()
 
 
 def _extra_records(controller, mode: str) -> tuple[tuple[str, str], ...]:
