@@ -194,11 +194,19 @@ def test_rules_with_different_relative_degrees_are_refused():
         ts_inverse(_model([A1, A2], [B1, B2], [C, C]))
 
 
-def test_non_square_and_singular_decoupling_are_refused():
+def test_more_outputs_give_the_left_inverse_fewer_are_refused():
     A, B = chain(3)
     C2 = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-    with pytest.raises(NotApplicableError, match=r"square and invertible.*p = 2.*m = 1"):
-        ts_inverse(TSModel.linear(A, B, C2))
+    inv = ts_inverse(TSModel.linear(A, B, C2))  # y1 = x1 (r = 3), y2 = x2 (r = 2), D = [1, 1]'
+    assert inv.r == (3, 2) and inv.left and inv.outputs == (0, 1)
+    np.testing.assert_allclose(inv.Dinv[0], [[0.5, 0.5]])  # (D' D)^-1 D', (51+)
+    np.testing.assert_allclose(inv.A_bar[0], A - B @ inv.Dinv[0] @ inv.Gamma[0])
+    B2 = np.column_stack([B[:, 0], np.array([0.0, 1.0, 0.0])])
+    with pytest.raises(NotApplicableError, match=r"m = 2 inputs from p = 1 outputs"):
+        ts_inverse(TSModel.linear(A, B2, C2[:1]))
+
+
+def test_singular_decoupling_is_refused():
     # two outputs with the same input direction: D = [[1, 1], [1, 1]] singular in rule 2
     A = np.zeros((2, 2))
     Bgood = np.eye(2)

@@ -186,14 +186,34 @@ def test_singular_decoupling_on_the_region_is_refused():
     assert 0.5 <= inv.min_singular_value <= 0.76
 
 
-def test_output_without_input_and_non_square_are_refused():
+def test_output_without_input_and_too_few_outputs_are_refused():
     x1, x2, u = sp.symbols("x1 x2 u")
     blind = _plant((-x1, u), (x1,), (x1, x2), (u,))
     with pytest.raises(NotApplicableError, match=r"does not depend on the input \('u',\) within 2"):
         nonlinear_inverse(blind)
-    wide = _plant((x2, u), (x1, x2), (x1, x2), (u,))
-    with pytest.raises(NotApplicableError, match="p = 2, m = 1"):
-        nonlinear_inverse(wide)
+    u2 = sp.Symbol("u2")
+    narrow = _plant((u, u2), (x1,), (x1, x2), (u, u2))
+    with pytest.raises(NotApplicableError, match="m = 2 inputs from p = 1 outputs"):
+        nonlinear_inverse(narrow)
+
+
+def test_more_outputs_than_inputs_give_the_left_inverse():
+    """y1 = x1 (r = 2), y2 = x2 (r = 1), x1' = x2, x2' = -x1 + u: y^(r) = a(x) + [1, 1]' v,
+    so v = ((y1'' + x1) + (y2' + x1)) / 2; ``outputs`` picks the square system of one."""
+    x1, x2, u = sp.symbols("x1 x2 u")
+    wide = _plant((x2, -x1 + u), (x1, x2), (x1, x2), (u,))
+    inv = nonlinear_inverse(wide)
+    assert inv.relative_degree == (2, 1) and inv.outputs == (0, 1) and inv.n_outputs == 2
+    x, v = np.array([0.3, -0.7]), 1.25
+    dd = np.zeros((3, 2))
+    dd[0], dd[1] = [x[0], x[1]], [x[1], -x[0] + v]
+    dd[2, 0] = -x[0] + v  # y1'' = x2' (y2'' is not used)
+    assert inv.evaluate(x, dd)[0] == pytest.approx(v)
+    dd[2, 0] += 0.2  # inconsistent derivatives: the least-squares v, the mean of the two
+    assert inv.evaluate(x, dd)[0] == pytest.approx(v + 0.1)
+    one = nonlinear_inverse(wide, outputs=(1,))
+    assert one.relative_degree == (1,) and one.order == 1
+    assert one.evaluate(x, dd[:2])[0] == pytest.approx(v)
 
 
 def test_sample_region_is_seeded_and_respects_bounds():
