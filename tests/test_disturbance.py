@@ -16,6 +16,7 @@ import sympy as sp
 
 from tsfault.config import build_setup, check_report
 from tsfault.errors import ConfigError, ShapeError
+from tsfault.io import read_trajectory, write_trajectory
 from tsfault.model.plant import NonlinearPlant
 from tsfault.sim.signals import step_fault
 from tsfault.sim.simulate import Scenario, simulate
@@ -81,6 +82,8 @@ def test_an_unknown_load_biases_the_fault_estimate_by_the_closed_form(tmp_path):
     )
     free = run(setup, dataclasses.replace(setup.scenario, disturbance=zero))
     assert np.max(np.abs(free.muhat[late, 0] - free.mu[late, 0])) < 1e-4
+    table = read_trajectory(write_trajectory(loaded, tmp_path / "trajectory.csv"))
+    assert np.array_equal(table["TL"], d) and "muhat_v" in table
     assert "disturbance (unknown to the estimator): constant on TL" in check_report(
         motor_with_load(tmp_path)
     )

@@ -19,6 +19,7 @@ from scipy.integrate import solve_ivp
 from tsfault.config import build_setup, check_report
 from tsfault.control.pi import augmented_matrix
 from tsfault.errors import ConfigError
+from tsfault.io import read_trajectory, write_trajectory
 from tsfault.sim.simulate import simulate
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -71,6 +72,8 @@ def test_pi_tracks_a_step_with_zero_error_under_a_constant_fault(tmp_path):
     # the integrator took up the fault: at the steady state v = Ki ξ - K x = v_ss + (-fault)
     assert np.max(np.abs(res.u[late, 0] - (K_I * res.controller_states[late, 0]
                                            - res.x[late] @ np.array(K)))) < 1e-9  # fmt: skip
+    table = read_trajectory(write_trajectory(res, tmp_path / "trajectory.csv"))
+    assert np.allclose(table["xi_speed"], res.controller_states[:, 0], rtol=1e-9, atol=0)
     # the estimator integrated beside it still estimates the fault
     assert np.max(np.abs(res.muhat[late, 0] - FAULT)) < 1e-3
 

@@ -77,16 +77,40 @@ def result_columns(result: SimulationResult) -> dict[str, tuple[str, ...]]:
 def trajectory_columns(result: SimulationResult) -> list[str]:
     """Column names: ``t``, the states, their estimates, the inputs, the outputs, the faults and
     their estimates (:func:`channel_columns`; ``t, x1.., xhat1.., u1.., y1.., mu1.., muhat1..``
-    for a plant with the default names)."""
+    for a plant with the default names), then the disturbance inputs and a controller's own
+    states (e.g. ``xi_y``) when the run has them."""
     cols = result_columns(result)
     xhat = cols["xhat"] if result.xhat.shape[1] else ()
-    return ["t", *cols["x"], *xhat, *cols["u"], *cols["y"], *cols["mu"], *cols["muhat"]]
+    out = ["t", *cols["x"], *xhat, *cols["u"], *cols["y"], *cols["mu"], *cols["muhat"]]
+    names = getattr(result, "meta", {}).get("names") or {}
+    for key, letter in (("disturbances", "d"), ("controller_states", "xc")):
+        width = _extra_blocks(result)[key].shape[1]
+        declared = tuple(names.get(key) or ())
+        for j in range(width):
+            label = declared[j] if j < len(declared) else f"{letter}{j + 1}"
+            while label in out:
+                label = f"{letter}_{label}"
+            out.append(label)
+    return out
+
+
+def _extra_blocks(result: SimulationResult) -> dict[str, np.ndarray]:
+    """The recorded disturbances (n_t, q) and controller states (n_t, n_c) of ``result``."""
+    n_t = result.t.shape[0]
+    dist = result.extra_signals.get("dist")
+    xc = result.controller_states
+    return {
+        "disturbances": np.zeros((n_t, 0)) if dist is None else dist,
+        "controller_states": np.zeros((n_t, 0)) if xc is None else xc,
+    }
 
 
 def trajectory_array(result: SimulationResult) -> np.ndarray:
+    extra = _extra_blocks(result)
     return np.column_stack(
-        [result.t, result.x, result.xhat, result.u, result.y, result.mu, result.muhat]
-    )
+        [result.t, result.x, result.xhat, result.u, result.y, result.mu, result.muhat,
+         extra["disturbances"], extra["controller_states"]]
+    )  # fmt: skip
 
 
 #: Number format of ``trajectory.csv`` (that of ``np.savetxt(..., fmt="%.10g")``).

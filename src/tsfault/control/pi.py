@@ -102,8 +102,9 @@ class PIController:
 
     # -- the controller's states (the contract of tsfault.sim.specialise) ----------------
     def state_names(self, plant) -> tuple[str, ...]:
-        """``ξ_j``: one integrator per tracked output, named after it."""
-        return tuple(f"integral of {plant.output_names[j]} error" for j in self.outputs)
+        """``xi_<output>``: the integral of the error of each tracked output (the names of the
+        columns of ``trajectory.csv`` and of the messages of a diverged run)."""
+        return tuple(f"xi_{plant.output_names[j]}" for j in self.outputs)
 
     def initial_state(self, plant) -> np.ndarray:
         return np.array(self.xi0, dtype=float)

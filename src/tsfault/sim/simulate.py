@@ -515,6 +515,10 @@ def package(
                 "states": plant.state_names,
                 "inputs": plant.input_names,
                 "outputs": tuple(plant.output_names or ()),
+                "disturbances": plant.disturbance_names,
+                "controller_states": controller_state_names(prep.controller, plant)
+                if "xc" in k.states
+                else (),
             },
         },
     )
