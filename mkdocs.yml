@@ -34,6 +34,7 @@ nav:
   - Tutorials:
       - The paper in one command: tutorials/paper.md
       - Your own plant: tutorials/own-plant.md
+      - Disturbances, integral action, p > m: tutorials/plant-extensions.md
       - Your own data: tutorials/own-data.md
       - Choosing an estimator: tutorials/choosing-an-estimator.md
       - Monte Carlo studies: tutorials/monte-carlo.md

@@ -69,7 +69,7 @@ def test_an_unknown_load_biases_the_fault_estimate_by_the_closed_form(tmp_path):
     d = loaded.extra_signals["dist"][:, 0]
     assert np.all(d[loaded.t >= 1.0] == T_L) and np.all(d[loaded.t < 1.0] == 0.0)
     bias = loaded.muhat[late, 0] - loaded.mu[late, 0]
-    assert np.max(np.abs(bias - (-R * T_L / KT))) < 1e-3
+    assert np.max(np.abs(bias - (-R * T_L / KT))) < 1e-6  # measured: 7e-14
     # the plant itself carries the load: its steady current is the loaded one
     w, i = loaded.x[-1]
     p = setup.plant.params
@@ -81,7 +81,7 @@ def test_an_unknown_load_biases_the_fault_estimate_by_the_closed_form(tmp_path):
         load, terms=tuple(dataclasses.replace(t, amplitude=0.0) for t in load.terms)
     )
     free = run(setup, dataclasses.replace(setup.scenario, disturbance=zero))
-    assert np.max(np.abs(free.muhat[late, 0] - free.mu[late, 0])) < 1e-4
+    assert np.max(np.abs(free.muhat[late, 0] - free.mu[late, 0])) < 1e-6
     table = read_trajectory(write_trajectory(loaded, tmp_path / "trajectory.csv"))
     assert np.array_equal(table["TL"], d) and "muhat_v" in table
     assert "disturbance (unknown to the estimator): constant on TL" in check_report(

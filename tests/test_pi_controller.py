@@ -94,14 +94,14 @@ def test_pi_tracks_a_step_with_zero_error_under_a_constant_fault(tmp_path):
                         dense_output=True)  # fmt: skip
         ref = sol.sol(res.t[sel]).T
         got = np.column_stack([res.x[sel], res.controller_states[sel]])
-        assert np.max(np.abs(got - ref)) < 1e-6
+        assert np.max(np.abs(got - ref)) < 1e-7  # measured: 1.8e-9
         s0 = sol.y[:, -1]
 
 
 def test_pi_on_the_estimate_also_removes_the_error(tmp_path):
     """On x̂ (the example's feedback), noise-free: the same zero steady-state error, the
-    integrator now in the loop with the estimator; the example's static law misses by about
-    the fault's share of its proportional gain."""
+    integrator now in the loop with the estimator; the example's static law ends 2.5 rad/s
+    off under the same fault."""
     setup = build_setup(motor_pi(tmp_path, "estimate"))
     res = simulate(setup.plant, setup.scenario, estimator=setup.estimator,
                    controller=setup.controller, xhat0=setup.xhat0)  # fmt: skip
@@ -112,7 +112,7 @@ def test_pi_on_the_estimate_also_removes_the_error(tmp_path):
     sc = dataclasses.replace(static.scenario, fault=setup.scenario.fault)
     base = simulate(static.plant, sc, estimator=static.estimator,
                     controller=static.controller, xhat0=static.xhat0)  # fmt: skip
-    assert np.min(np.abs(base.y[base.t >= 5.0, 0] - REF)) > 0.1
+    assert np.min(np.abs(base.y[base.t >= 5.0, 0] - REF)) > 1.0  # measured: 2.5 rad/s
 
 
 def test_pi_table_errors_name_the_key(tmp_path):
