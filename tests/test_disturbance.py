@@ -15,9 +15,10 @@ import pytest
 import sympy as sp
 
 from tsfault.config import build_setup, check_report
-from tsfault.errors import ConfigError, ShapeError
+from tsfault.errors import ConfigError, NotApplicableError, ShapeError
 from tsfault.io import read_trajectory, write_trajectory
 from tsfault.model.plant import NonlinearPlant
+from tsfault.sim.estimate import estimate_from_data
 from tsfault.sim.signals import step_fault
 from tsfault.sim.simulate import Scenario, simulate
 
@@ -87,6 +88,22 @@ def test_an_unknown_load_biases_the_fault_estimate_by_the_closed_form(tmp_path):
     assert "disturbance (unknown to the estimator): constant on TL" in check_report(
         motor_with_load(tmp_path)
     )
+
+
+def test_a_known_load_removes_the_bias(tmp_path):
+    """disturbance = "known": the observer runs the loaded model and the inverse reads T_L
+    (held constant in the Lie derivatives, exact for the constant load): no bias once the
+    load step's transient has passed; on a recorded log (no d) it is refused."""
+    path = motor_with_load(tmp_path)
+    path.write_text(path.read_text().replace("tau = 0.005", 'tau = 0.005\ndisturbance = "known"'))
+    setup = build_setup(path)
+    assert setup.estimator.inverse.disturbances == setup.plant.disturbances
+    res = run(setup)
+    late = res.t >= 5.0
+    assert res.status == "ok"
+    assert np.max(np.abs(res.muhat[late, 0] - res.mu[late, 0])) < 1e-6
+    with pytest.raises(NotApplicableError, match="a recorded log does not carry them"):
+        estimate_from_data(setup.plant, setup.estimator, res.t, res.u, res.y, x=res.x)
 
 
 def test_the_plant_splits_its_equations_at_d_equal_zero():

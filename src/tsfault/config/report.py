@@ -214,9 +214,11 @@ def _setup_lines(config: Config) -> list[str]:
             + (f", rate {t.rate:g}" if t.shape == "exp_rise" else "")
         )
     dist = sc.disturbance
+    est = config.estimator
+    known = est is not None and est.params.get("disturbance") == "known"
     for t in () if dist is None else dist.terms:
         lines.append(
-            f"disturbance (unknown to the estimator): {t.shape} on "
+            f"disturbance ({'measured by' if known else 'unknown to'} the estimator): {t.shape} on "
             f"{config.plant.disturbance_names[t.channel]}, amplitude {t.amplitude:g}, active "
             f"[{t.t_on:g}, {t.t_off:g})"
         )

@@ -85,7 +85,9 @@ class Names:
     estimated derivatives, ``d[k, j] = y_j^{(k)}``; ``muhat`` (m,) the fault estimate (NaN without
     a reconstruction); ``xc`` (n_c,) and ``dxc`` a controller's own states (e.g. the integrator
     of :class:`tsfault.control.pi.PIController`) and their derivative, bound only for a
-    controller that has some.
+    controller that has some; ``dist`` (q,) the plant's disturbance inputs ``d(t)``, bound only
+    in closed loop for a plant that has some and read only by an estimator that is told they
+    are known (e.g. ``NonlinearInverseObserver(disturbance="known")``).
     """
 
     t = "t"
@@ -102,6 +104,7 @@ class Names:
     muhat = "muhat"
     xc = "xc"
     dxc = "dxc"
+    dist = "dist"
 
 
 @dataclass(frozen=True)

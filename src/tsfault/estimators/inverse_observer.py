@@ -18,6 +18,11 @@ With more outputs than inputs (p > m), ``inverse_outputs`` chooses the outputs t
 uses (at least m); without a choice the inverse is the left inverse (51+) of every output
 (:mod:`tsfault.inverse.linear`). The observer injects every output either way (``K_i`` is
 (n, p)).
+
+The disturbance inputs ``d`` of a plant that has some are unknown to both forms (their model
+is the plant at ``d = 0``); the nonlinear form takes ``disturbance = "known"`` for a measured
+``d``: its observer runs ``f(x̂, v̂) + f_d(x̂, v̂, d)`` and its inverse reads ``d``
+(:func:`~tsfault.inverse.nonlinear.nonlinear_inverse` with ``known_disturbances``).
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from tsfault.errors import TsfaultError
+from tsfault.errors import InvalidValueError, TsfaultError
 from tsfault.estimators.base import Design, Dims, Estimator, Names, Param
 from tsfault.estimators.derivative import (
     DERIVATIVE_PARAMS,
@@ -61,6 +66,18 @@ TAU = MappingProxyType(
             help="the outputs the inverse uses (at least one per input); default every "
             "output, with the left inverse (51+) when there are more outputs than inputs",
         ),
+    }
+)
+#: ``disturbance`` of the nonlinear form: are the plant's disturbance inputs known?
+KNOWN = MappingProxyType(
+    {
+        "disturbance": Param(
+            "choice",
+            "unknown",
+            choices=("unknown", "known"),
+            help="unknown: the model at d = 0 (default); known: the observer and the inverse "
+            "read the measured d(t) (held constant in the Lie derivatives)",
+        )
     }
 )
 
@@ -184,9 +201,16 @@ class NonlinearInverseObserver(Strategy2Gains, FilteredDerivatives, Estimator):
     derivative_kind: str = "filter"
     derivative_params: tuple[tuple[str, float], ...] = ()
     inverse_outputs: tuple[int, ...] | None = None
+    disturbance: str = "unknown"
     tunables = ("gains", "tau")
     kind = "s2"
     description = "strategy 2, nonlinear form (Remark 4)"
+    parameters = MappingProxyType({**TAU, **KNOWN})
+
+    @property
+    def known_disturbance(self) -> bool:
+        """The observer and the inverse read the plant's disturbance inputs ``d(t)``."""
+        return self.disturbance == "known"
 
     @classmethod
     def build(cls, plant, model, gains, *, name: str, premise_source: str, **params):
@@ -201,8 +225,14 @@ class NonlinearInverseObserver(Strategy2Gains, FilteredDerivatives, Estimator):
         init_observer(self, with_tau=True)
         self.check_derivative()
         object.__setattr__(self, "inverse_outputs", check_outputs(self.inverse_outputs))
+        if self.disturbance not in ("unknown", "known"):
+            raise InvalidValueError(
+                f"disturbance = {self.disturbance!r}; expected 'unknown' or 'known'"
+            )
         if self.inverse is None:
-            inverse = nonlinear_inverse(self.plant, outputs=self.inverse_outputs)
+            inverse = nonlinear_inverse(
+                self.plant, outputs=self.inverse_outputs, known_disturbances=self.known_disturbance
+            )
             object.__setattr__(self, "inverse", inverse)
 
     @property
@@ -225,7 +255,8 @@ class NonlinearInverseObserver(Strategy2Gains, FilteredDerivatives, Estimator):
         return None
 
     def emit_dynamics(self, w: CodeWriter, dims: Dims) -> None:
-        """Remark 4: ``x̂' = f(x̂, u + μ̂) − Σ h_i K_i (h(x̂) − y)`` on the estimator's own model."""
+        """Remark 4: ``x̂' = f(x̂, u + μ̂) − Σ h_i K_i (h(x̂) − y)`` on the estimator's own model
+        (``+ f_d(x̂, u + μ̂, d)`` with the measured ``d`` for ``disturbance = "known"``)."""
         n, m, p = dims.n, dims.m, dims.p
         at = w.at
         K = w.param("obs_K", self.gains)
@@ -237,5 +268,9 @@ class NonlinearInverseObserver(Strategy2Gains, FilteredDerivatives, Estimator):
         for j in range(p):
             w.line(f"{at(innov, j)} -= {at(Names.y, j)}")
         vin = [f"{at(Names.u, a)} + {at(Names.muhat, a)}" for a in range(m)]
-        w.tape(self.plant.f_tape(), "ef_", xin + vin, [at(fx, r) for r in range(n)])
+        tape = self.plant.f_tape()
+        if self.known_disturbance:
+            tape = self.plant.f_disturbed_tape()
+            vin += [at(Names.dist, k) for k in range(self.plant.n_disturbances)]
+        w.tape(tape, "ef_", xin + vin, [at(fx, r) for r in range(n)])
         emit_gain_injection(w, dims, K, innov, fx)

@@ -71,6 +71,7 @@ class NonlinearReconstruction(Reconstruction):
         at = w.at
         inputs = [at(Names.xe, b) for b in range(dims.n)]
         inputs += [at(Names.d, k, j) for k in range(inv.order + 1) for j in range(dims.p)]
+        inputs += [at(Names.dist, k) for k in range(len(inv.disturbances))]  # known d
         w.comment("fault reconstruction, nonlinear inverse (40)/(46): u + mu = g^-1(x̂, y_e)")
         w.tape(inv.tape(), "gi_", inputs, [at(Names.muhat, a) for a in range(dims.m)])
         for a in range(dims.m):

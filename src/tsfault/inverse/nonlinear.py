@@ -90,9 +90,9 @@ def sample_region(plant: NonlinearPlant, samples: int, seed: int | np.random.Gen
 
 
 def _param_map(plant: NonlinearPlant) -> dict[sp.Symbol, sp.Float]:
-    declared = set(plant.states) | set(plant.inputs)
+    declared = set(plant.states) | set(plant.inputs) | set(plant.disturbances)
     symbols: set[sp.Symbol] = set()
-    for e in (*plant.f, *plant.h):
+    for e in (*plant.f, *plant.h, *(plant.disturbance_terms or ())):
         symbols |= e.free_symbols
     return {
         s: sp.Float(plant.params[s.name])
@@ -167,6 +167,9 @@ class NonlinearInverse:
     outputs : tuple of int, length q
         The 0-based outputs the inverse uses (every output unless chosen); ``q > m``: the left
         inverse.
+    disturbances : tuple of sympy.Symbol
+        Known disturbance inputs ``d`` the inverse reads (the last entries of
+        :attr:`input_symbols`); empty when the disturbances are unknown (the default).
     """
 
     plant_name: str
@@ -182,6 +185,7 @@ class NonlinearInverse:
     min_singular_value: float
     worst_point: np.ndarray
     outputs: tuple[int, ...] = ()
+    disturbances: tuple[sp.Symbol, ...] = ()
 
     @property
     def n_states(self) -> int:
@@ -190,14 +194,16 @@ class NonlinearInverse:
     @property
     def n_outputs(self) -> int:
         """The plant's number of outputs ``p`` (the derivatives the inverse is fed)."""
-        return (len(self.input_symbols) - self.n_states) // (self.order + 1)
+        fed = len(self.input_symbols) - self.n_states - len(self.disturbances)
+        return fed // (self.order + 1)
 
     def tape(self) -> Tape:
         """The inverse compiled to a :class:`~tsfault.model.tape.Tape` on :attr:`input_symbols`."""
         return compile_tape(list(self.exprs), list(self.input_symbols))
 
-    def evaluate(self, x, derivatives) -> np.ndarray:
-        """``v`` (m,) at state ``x`` (n,) and ``derivatives`` (a + 1, p), row ``k`` = ``d_k``.
+    def evaluate(self, x, derivatives, d=None) -> np.ndarray:
+        """``v`` (m,) at state ``x`` (n,) and ``derivatives`` (a + 1, p), row ``k`` = ``d_k``
+        (and the known disturbances ``d``, if the inverse reads some).
 
         A convenience for tests and scripts (the loop uses :meth:`tape`).
         """
@@ -209,7 +215,12 @@ class NonlinearInverse:
                 f"evaluate got x {xv.shape}, derivatives {dv.shape}; expected "
                 f"({self.n_states},) and {shape}"
             )
-        return self.tape()(np.concatenate([xv, dv.reshape(-1)]))
+        dist = np.asarray(d if d is not None else np.zeros(len(self.disturbances)), dtype=float)
+        if dist.shape != (len(self.disturbances),):
+            raise InvalidValueError(
+                f"evaluate got d {dist.shape}; expected ({len(self.disturbances)},)"
+            )
+        return self.tape()(np.concatenate([xv, dv.reshape(-1), dist]))
 
 
 def nonlinear_inverse(
@@ -221,11 +232,18 @@ def nonlinear_inverse(
     sv_tol: float = 1e-8,
     simplify: bool = True,
     outputs=None,
+    known_disturbances: bool = False,
 ) -> NonlinearInverse:
     """The inverse system of ``plant``, (37)-(40) and Remark 4.
 
     ``outputs`` (0-based indices, at least ``m``): the outputs the inverse uses; ``None``:
     every output, with the left inverse (module doc) when ``p > m``.
+
+    ``known_disturbances``: the plant's disturbance inputs ``d`` are measured; the Lie
+    derivatives run along the whole ``f(x, v) + f_d(x, v, d)`` with ``d`` held constant (its
+    derivatives are taken as zero: exact for a constant or piecewise-constant ``d`` between
+    its jumps, an error of the order of ``d'`` otherwise) and the inverse reads ``d``
+    (:attr:`NonlinearInverse.disturbances`). Default: ``d`` unknown, the model at ``d = 0``.
 
     ``max_order`` (default ``n``) bounds the number of Lie derivatives per output. Dependence
     on ``v`` is structural (after sympy's automatic simplification): a dependence that
@@ -260,7 +278,13 @@ def nonlinear_inverse(
 
     x = sp.Matrix(plant.states)
     v = tuple(plant.inputs)
-    f = sp.Matrix(plant.f)
+    known = tuple(plant.disturbances) if known_disturbances else ()
+    if known_disturbances and not known:
+        raise NotApplicableError(
+            f"plant {name!r} declares no disturbance inputs; a known disturbance needs one"
+        )
+    f_d = plant.disturbance_terms if known else (0,) * n
+    f = sp.Matrix([a + b for a, b in zip(plant.f, f_d, strict=True)])
     zero_v = {s: sp.Integer(0) for s in v}
     pmap = _param_map(plant)
 
@@ -303,7 +327,7 @@ def nonlinear_inverse(
     if simplify:
         offset = offset.applyfunc(sp.cancel)
     a_max = max(degrees)
-    names = {s.name for s in plant.states} | {s.name for s in v} | set(plant.params)
+    names = {s.name for s in (*plant.states, *v, *known)} | set(plant.params)
     dsyms = [[derivative_symbol(j, k) for j in range(p)] for k in range(a_max + 1)]
     clash = sorted({s.name for row in dsyms for s in row} & names)
     if clash:
@@ -318,8 +342,9 @@ def nonlinear_inverse(
     a_num = sp.ImmutableMatrix(a_sym.xreplace(pmap))
     lie = tuple(tuple(e.xreplace(pmap) for e in c) for c in chains)
 
-    smin, worst = _check_decoupling(plant, d_num, samples=samples, seed=seed, sv_tol=sv_tol)
-    inputs = tuple(plant.states) + tuple(s for row in dsyms for s in row)
+    d_check = d_num.xreplace({s: 0 for s in known})  # checked at d = 0
+    smin, worst = _check_decoupling(plant, d_check, samples=samples, seed=seed, sv_tol=sv_tol)
+    inputs = tuple(plant.states) + tuple(s for row in dsyms for s in row) + known
     return NonlinearInverse(
         plant_name=name,
         relative_degree=tuple(degrees),
@@ -334,6 +359,7 @@ def nonlinear_inverse(
         min_singular_value=smin,
         worst_point=worst,
         outputs=sel,
+        disturbances=known,
     )
 
 

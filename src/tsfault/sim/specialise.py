@@ -38,8 +38,9 @@ from types import ModuleType
 
 import numpy as np
 
+from tsfault.errors import NotApplicableError
 from tsfault.estimators.base import Dims, Estimator, Names
-from tsfault.model.codegen import CodeWriter, Layout
+from tsfault.model.codegen import Block, CodeWriter, Layout
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.premise_code import emit_weights
 from tsfault.sim import kernel_cache, runtime
@@ -162,6 +163,15 @@ def _emit_rhs(w: CodeWriter, plant, estimator, controller, model, dims: Dims, mo
     # "mu" holds the fault (m,) and, after it, the disturbance inputs d (q,): one signal table
     for name, size in (("y", p), ("u", m), ("mu", m + q), ("muhat", m), ("xe", n), ("h", dims.L)):
         w.work(name, size)
+    if q:  # d(t): the tail of "mu", by name for an estimator that knows it
+        mu = w.names["mu"][1]
+        w.bind(N.dist, "wk", Block(N.dist, mu.offset + m, (q,)))
+    elif getattr(estimator, "known_disturbance", False):
+        raise NotApplicableError(
+            f"estimator {estimator.name!r} reads the disturbance inputs d(t) (disturbance = "
+            "'known'), which only a closed-loop simulation of a plant with disturbances has; "
+            "a recorded log does not carry them: use disturbance = 'unknown'"
+        )
     deriv = estimator.derivative if estimator is not None else None
     w.work("d", ((deriv.order if deriv else 0) + 1, p))
     if mode == "data-x":
@@ -249,7 +259,7 @@ def _emit_rhs(w: CodeWriter, plant, estimator, controller, model, dims: Dims, mo
         for k in range(w.names[f"rec_{name}"][1].size):
             w.line(f"{at(f'rec_{name}', k)} = {at(work, k)}")
     for k in range(q):
-        w.line(f"{at('rec_dist', k)} = {at('mu', m + k)}")
+        w.line(f"{at('rec_dist', k)} = {at(N.dist, k)}")
 
 
 def controller_state_names(controller, plant) -> tuple[str, ...]:
