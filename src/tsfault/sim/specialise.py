@@ -240,13 +240,13 @@ def _emit_rhs(w: CodeWriter, plant, estimator, controller, model, dims: Dims, mo
     # 9. the plant
     if mode == "closed-loop":
         vin = [f"{at(N.u, a)} + {at('mu', a)}" for a in range(m)]
-        w.line("iw = held_index(W.shape[0], dt_w, t_step)")
         if q:
             w.comment("plant x' = f(x, u + mu) + f_d(x, u + mu, d) + w (2)")
-            tape, vin = plant.f_disturbed_tape(), vin + [at("mu", m + k) for k in range(q)]
+            tape, vin = plant.f_disturbed_tape(), vin + [at(N.dist, k) for k in range(q)]
         else:
             w.comment("plant x' = f(x, u + mu) + w (2)")
             tape = plant.f_tape()
+        w.line("iw = held_index(W.shape[0], dt_w, t_step)")
         w.tape(tape, "f_", [at(N.x, b) for b in range(n)] + vin,
                [f"fx{r}" for r in range(n)])  # fmt: skip
         for r in range(n):
