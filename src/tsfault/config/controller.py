@@ -156,17 +156,14 @@ def _reference(
     )
     if ref is None:
         return None
+    what = "output" if names is None else "tracked output"
     names = plant.output_names if names is None else names
     for key in ref.data:
         if key not in names:
-            raise ref.fail(
-                f"gives a reference for '{key}', which is not a tracked output ({names})"
-            )
+            raise ref.fail(f"gives a reference for '{key}', which is not an {what} ({names})")
     missing = [y for y in names if y not in ref.data]
     if missing:
-        raise ref.fail(
-            f"has no expression for {', '.join(missing)}; expected one per tracked output"
-        )
+        raise ref.fail(f"has no expression for {', '.join(missing)}; expected one per {what}")
     symbols = {"t": TIME, **{k: sp.Symbol(k) for k in plant.params}}
     return tuple(parse_equation(ref, y, ref.data[y], symbols).xreplace(values) for y in names)
 
