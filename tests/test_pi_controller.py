@@ -128,3 +128,23 @@ def test_pi_table_errors_name_the_key(tmp_path):
         bad.write_text(text.replace(old, new))
         with pytest.raises(ConfigError, match=fragment):
             build_setup(bad)
+
+
+def test_ftc_tracking_error_takes_the_tracked_outputs():
+    """The fault-tolerant-control metrics compare the PI controller's tracked outputs (here
+    the speed of a motor that also measures its current) with its references."""
+    import types
+
+    import sympy as sp
+
+    from tsfault.control.pi import PIController
+    from tsfault.ftc_runs import tracking_error
+    from tsfault.model.plant import NonlinearPlant
+
+    w, i, v, t = sp.symbols("w i v t")
+    plant = NonlinearPlant("m", (w, i), (v,), (-w + i, -i + v), (w, i), output_names=("s", "c"))
+    ctrl = PIController(K, K_I, (0,), (sp.sin(t),), t)
+    res = types.SimpleNamespace(t=np.array([0.0, 1.0]), x=np.array([[1.0, 5.0], [2.0, 6.0]]))
+    e, names = tracking_error(res, plant, ctrl)
+    assert names == ("s",)
+    np.testing.assert_allclose(e[:, 0], [1.0, 2.0 - np.sin(1.0)])

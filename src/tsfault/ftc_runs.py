@@ -23,14 +23,16 @@ RUNS = ("fault_free", "uncompensated", "compensated")
 
 
 def tracking_error(result, plant, controller) -> tuple[np.ndarray, tuple[str, ...]]:
-    """``(e (n_t, k), names)``: ``h(x) − r(t)`` per output, or ``‖x‖`` for a regulator."""
+    """``(e (n_t, k), names)``: ``h(x) − r(t)`` per output (per tracked output of a controller
+    that tracks some, e.g. a PI controller's ``outputs``), or ``‖x‖`` for a regulator."""
     reference = getattr(controller, "reference", None)
     if reference is None:
         return np.linalg.norm(result.x, axis=1)[:, None], ("|x|",)
-    y = plant.h_tape().rows(result.x)
     nominal = getattr(controller, "nominal", controller)
+    tracked = list(getattr(nominal, "outputs", range(plant.n_outputs)))
+    y = plant.h_tape().rows(result.x)[:, tracked]
     r = compile_tape(tuple(reference), (nominal.time,)).rows(result.t[:, None])
-    return y - r, tuple(plant.output_names)
+    return y - r, tuple(plant.output_names[j] for j in tracked)
 
 
 def calibrate_alarm(plant, scenario, *, estimator, controller, xhat0, ftc: FTC):

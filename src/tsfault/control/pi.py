@@ -36,9 +36,8 @@ TIME = sp.Symbol("t")
 
 
 def _gain(value, what: str) -> np.ndarray:
-    g = np.asarray(value, dtype=float)
-    if g.ndim == 1:
-        g = g[:, None]
+    """A gain matrix; a number or a 1-D array is one row (one input)."""
+    g = np.atleast_2d(np.asarray(value, dtype=float))
     if g.ndim != 2:
         raise ShapeError(f"PI controller {what} has shape {g.shape}; expected a matrix")
     if not np.all(np.isfinite(g)):
@@ -52,7 +51,8 @@ def _gain(value, what: str) -> np.ndarray:
 class PIController:
     """``u = -K x_fb + K_I ξ``, ``ξ' = r(t) - y_T`` (module doc).
 
-    ``K`` (m, n), ``K_I`` (m, q); ``outputs``: the 0-based indices of the ``q`` tracked outputs;
+    ``K`` (m, n), ``K_I`` (m, q) (for one input, a vector or a number is its row); ``outputs``:
+    the 0-based indices of the ``q`` tracked outputs;
     ``reference``: one sympy expression per tracked output, in the symbol ``time`` only;
     ``xi0`` (q,) the integrator's initial state.
     """
