@@ -97,8 +97,8 @@ def trajectory_columns(result: SimulationResult) -> list[str]:
 def _extra_blocks(result: SimulationResult) -> dict[str, np.ndarray]:
     """The recorded disturbances (n_t, q) and controller states (n_t, n_c) of ``result``."""
     n_t = result.t.shape[0]
-    dist = result.extra_signals.get("dist")
-    xc = result.controller_states
+    dist = (getattr(result, "extra_signals", None) or {}).get("dist")
+    xc = getattr(result, "controller_states", None)
     return {
         "disturbances": np.zeros((n_t, 0)) if dist is None else dist,
         "controller_states": np.zeros((n_t, 0)) if xc is None else xc,
