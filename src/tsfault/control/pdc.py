@@ -19,7 +19,8 @@ from tsfault.model.codegen import CodeWriter
 from tsfault.model.tape import compile_tape
 
 
-def _check_feedback(feedback: str) -> None:
+def check_feedback(feedback: str) -> None:
+    """InvalidValueError unless ``feedback`` is ``"estimate"`` or ``"state"``."""
     if feedback not in ("estimate", "state"):
         raise InvalidValueError(f"feedback = {feedback!r}; expected 'estimate' or 'state'")
 
@@ -41,7 +42,7 @@ class PDCController:
         g = np.ascontiguousarray(g)
         g.setflags(write=False)
         object.__setattr__(self, "gains", g)
-        _check_feedback(self.feedback)
+        check_feedback(self.feedback)
 
     def emit(self, w: CodeWriter, plant, model, xfb: str, h: str, u: str) -> None:
         """Source of ``u`` from the feedback state ``xfb`` and the weights ``h``."""
@@ -89,17 +90,9 @@ class ExpressionController:
                     f"controller expression u{k + 1} uses {sorted(map(str, extra))}, which are "
                     f"neither states nor time"
                 )
-        _check_feedback(self.feedback)
+        check_feedback(self.feedback)
         if self.reference is not None:
-            ref = tuple(sp.sympify(r) for r in self.reference)
-            for k, r in enumerate(ref):
-                extra = r.free_symbols - {self.time}
-                if extra:
-                    raise ExpressionError(
-                        f"reference {k + 1} = {r} uses {sorted(map(str, extra))}; expected only "
-                        f"the time {self.time}"
-                    )
-            object.__setattr__(self, "reference", ref)
+            object.__setattr__(self, "reference", time_signals(self.reference, self.time))
 
     def emit(self, w: CodeWriter, plant, model, xfb: str, h: str, u: str) -> None:
         """Source of ``u = κ(x_fb, t)``, the expressions inlined over the plant's states."""
@@ -114,6 +107,20 @@ class ExpressionController:
         w.comment("controller u = kappa(x_fb, t)")
         inputs = [w.at(xfb, b) for b in range(plant.n_states)] + ["t"]
         w.tape(tape, "c_", inputs, [w.at(u, a) for a in range(m)])
+
+
+def time_signals(exprs, time: sp.Symbol, what: str = "reference") -> tuple[sp.Expr, ...]:
+    """``exprs`` as sympy expressions in ``time`` only (a controller's references ``r(t)``);
+    ExpressionError naming the one that uses another symbol."""
+    out = tuple(sp.sympify(r) for r in exprs)
+    for k, r in enumerate(out):
+        extra = r.free_symbols - {time}
+        if extra:
+            raise ExpressionError(
+                f"{what} {k + 1} = {r} uses {sorted(map(str, extra))}; expected only the time "
+                f"{time}"
+            )
+    return out
 
 
 Controller = PDCController | ExpressionController | None

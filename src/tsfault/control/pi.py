@@ -25,8 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from tsfault.errors import ExpressionError, InvalidValueError, ShapeError
+from tsfault.control.pdc import check_feedback, time_signals
+from tsfault.errors import InvalidValueError, ShapeError
 from tsfault.estimators.base import Names
+from tsfault.estimators.fafe import check_matrix
 from tsfault.model.codegen import CodeWriter
 from tsfault.model.tape import compile_tape
 
@@ -38,13 +40,8 @@ TIME = sp.Symbol("t")
 def _gain(value, what: str) -> np.ndarray:
     """A gain matrix; a number or a 1-D array is one row (one input)."""
     g = np.atleast_2d(np.asarray(value, dtype=float))
-    if g.ndim != 2:
-        raise ShapeError(f"PI controller {what} has shape {g.shape}; expected a matrix")
-    if not np.all(np.isfinite(g)):
-        raise InvalidValueError(f"PI controller {what} has non-finite entries")
-    g = np.ascontiguousarray(g)
-    g.setflags(write=False)
-    return g
+    shape = g.shape if g.ndim == 2 else (g.shape[-2], g.shape[-1])  # a matrix, or refused
+    return check_matrix(f"PI controller {what}", g, shape)
 
 
 @dataclass(frozen=True)
@@ -79,20 +76,12 @@ class PIController:
                 f"PI controller K_I has shape {KI.shape}; expected ({K.shape[0]}, {q}) = "
                 f"(inputs, tracked outputs), K having shape {K.shape}"
             )
-        ref = tuple(sp.sympify(r) for r in self.reference)
+        ref = time_signals(self.reference, self.time, "PI controller reference")
         if len(ref) != q:
             raise ShapeError(
                 f"PI controller has {len(ref)} reference(s); expected {q}, one per tracked output"
             )
-        for k, r in enumerate(ref):
-            extra = r.free_symbols - {self.time}
-            if extra:
-                raise ExpressionError(
-                    f"PI controller reference {k + 1} = {r} uses {sorted(map(str, extra))}; "
-                    f"expected only the time {self.time}"
-                )
-        if self.feedback not in ("estimate", "state"):
-            raise InvalidValueError(f"feedback = {self.feedback!r}; expected 'estimate' or 'state'")
+        check_feedback(self.feedback)
         xi0 = np.zeros(q) if self.xi0 is None else np.asarray(self.xi0, dtype=float).ravel()
         if xi0.shape != (q,) or not np.all(np.isfinite(xi0)):
             raise InvalidValueError(f"PI controller xi0 = {self.xi0}; expected {q} finite values")

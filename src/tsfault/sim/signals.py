@@ -234,29 +234,28 @@ def with_disturbances(
             '(in TOML: disturbances = ["d"] in [plant]; in Python: NonlinearPlant(..., '
             "disturbances=(d,)))"
         )
-    if disturbance is None:
-        disturbance = FaultProfile(n_dist, (), "none")
-    elif not isinstance(disturbance, FaultProfile):
-        disturbance = FaultProfile(n_dist, tuple(disturbance))
-    if disturbance.n_channels != n_dist:
-        raise ShapeError(
-            f"disturbance profile has {disturbance.n_channels} channel(s); the plant has "
-            f"{n_dist} disturbance input(s)"
-        )
+    disturbance = as_profile(disturbance, n_dist, what="disturbance", inputs="disturbance input")
     m = fault.n_channels
     shifted = tuple(replace(t, channel=t.channel + m) for t in disturbance.terms)
     return FaultProfile(m + n_dist, fault.terms + shifted, fault.name)
 
 
-def as_profile(profile: FaultProfile | Sequence[FaultTerm] | None, n_channels: int) -> FaultProfile:
-    """Validate ``profile`` against the plant's number of inputs."""
+def as_profile(
+    profile: FaultProfile | Sequence[FaultTerm] | None,
+    n_channels: int,
+    *,
+    what: str = "fault",
+    inputs: str = "input",
+) -> FaultProfile:
+    """Validate ``profile`` against the plant's number of inputs (of disturbance inputs, with
+    ``what = "disturbance"``, ``inputs = "disturbance input"``); ``None`` is zero."""
     if profile is None:
         return no_fault(n_channels)
     if not isinstance(profile, FaultProfile):
         profile = FaultProfile(n_channels, tuple(profile))
     if profile.n_channels != n_channels:
         raise ShapeError(
-            f"fault profile has {profile.n_channels} channel(s); "
-            f"the plant has {n_channels} input(s)"
+            f"{what} profile has {profile.n_channels} channel(s); "
+            f"the plant has {n_channels} {inputs}(s)"
         )
     return profile
