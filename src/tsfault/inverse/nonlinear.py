@@ -276,7 +276,6 @@ def nonlinear_inverse(
         raise InvalidValueError(f"sv_tol is {sv_tol!r}; expected a finite number > 0")
     sel = inverse_outputs(outputs, p, m, f"plant {name!r}")
 
-    x = sp.Matrix(plant.states)
     v = tuple(plant.inputs)
     known = tuple(plant.disturbances) if known_disturbances else ()
     if known_disturbances and not known:
@@ -288,28 +287,8 @@ def nonlinear_inverse(
     zero_v = {s: sp.Integer(0) for s in v}
     pmap = _param_map(plant)
 
-    degrees: list[int] = []
-    chains: list[list[sp.Expr]] = []
-    for j in sel:
-        hj = plant.h[j]
-        chain = [hj]
-        phi = hj
-        r_j = None
-        for k in range(1, max_order + 1):
-            phi = (sp.Matrix([phi]).jacobian(x) * f)[0, 0]
-            chain.append(phi)
-            if phi.free_symbols & set(v):
-                r_j = k
-                break
-        if r_j is None:
-            raise NotApplicableError(
-                f"plant {name!r}: output {plant.output_names[j]} = {hj} does not depend on the "
-                f"input {tuple(s.name for s in v)} within {max_order} derivatives; expected a "
-                "finite relative degree"
-            )
-        degrees.append(r_j)
-        chains.append(chain)
-
+    chains = [_lie_chain(plant, j, f, max_order) for j in sel]
+    degrees = [len(c) - 1 for c in chains]
     top = sp.Matrix([c[-1] for c in chains])
     d_sym = top.jacobian(sp.Matrix(v))
     bad = sorted({s.name for s in d_sym.free_symbols & set(v)})
@@ -360,6 +339,23 @@ def nonlinear_inverse(
         worst_point=worst,
         outputs=sel,
         disturbances=known,
+    )
+
+
+def _lie_chain(plant: NonlinearPlant, j: int, f: sp.Matrix, max_order: int) -> list[sp.Expr]:
+    """``[y_j, y_j', ..., y_j^(r_j)]``: Lie derivatives of output ``j`` along ``f`` up to the
+    first that depends on the input (37)-(38); NotApplicableError if none within
+    ``max_order``."""
+    x, v = sp.Matrix(plant.states), set(plant.inputs)
+    chain = [plant.h[j]]
+    for _k in range(max_order):
+        chain.append((sp.Matrix([chain[-1]]).jacobian(x) * f)[0, 0])
+        if chain[-1].free_symbols & v:
+            return chain
+    raise NotApplicableError(
+        f"plant {plant.name!r}: output {plant.output_names[j]} = {plant.h[j]} does not depend on "
+        f"the input {tuple(s.name for s in plant.inputs)} within {max_order} derivatives; "
+        "expected a finite relative degree"
     )
 
 
