@@ -104,15 +104,23 @@ def check_outputs(outputs) -> tuple[int, ...] | None:
     return None if outputs is None else tuple(int(j) for j in outputs)
 
 
-def certificate_56(model: TSModel, gains, result, inverse: TSInverse | None = None) -> str:
-    """The T–S inverse's relative degree and conditioning, and the (56) certificate."""
+def certificate_56(
+    model: TSModel, gains, result, inverse: TSInverse | None = None, outputs=None
+) -> str:
+    """The T–S inverse's relative degree and conditioning (on ``outputs``, or the inverse's),
+    the outputs it uses when it does not use all as a square system, and the (56)
+    certificate."""
     try:
-        inv = inverse if inverse is not None else ts_inverse(model)
+        inv = inverse if inverse is not None else ts_inverse(model, outputs=outputs)
     except TsfaultError as exc:
         return f"T–S inverse (47)-(51) does not exist: {exc}"
+    used = ""
+    if inv.left or len(inv.outputs) < model.n_outputs:
+        kind = "left inverse (51+)" if inv.left else "inverse (51)"
+        used = f"; {kind} of outputs {[j + 1 for j in inv.outputs]} of {model.n_outputs}"
     head = (
         f"T–S inverse (47)-(51) of {model.name or 'the model'}: vector relative degree "
-        f"r = {inv.r}; cond D_i = {', '.join(f'{c:.3g}' for c in inv.cond)}"
+        f"r = {inv.r}; cond D_i = {', '.join(f'{c:.3g}' for c in inv.cond)}{used}"
     )
     text = check_text(inv.A_bar, model.C, gains, result)
     return head + "\n" + (text if result is not None else "given gains:\n" + text)
@@ -219,7 +227,7 @@ class NonlinearInverseObserver(Strategy2Gains, FilteredDerivatives, Estimator):
         return cls(plant, model, gains, premise_source=premise_source, name=name, **params)
 
     def certificate(self, result=None) -> str:
-        return certificate_56(self.model, self.gains, result)
+        return certificate_56(self.model, self.gains, result, outputs=self.inverse_outputs)
 
     def __post_init__(self) -> None:
         init_observer(self, with_tau=True)
