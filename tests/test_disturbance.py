@@ -110,11 +110,11 @@ def test_the_plant_splits_its_equations_at_d_equal_zero():
     x, u, d = sp.symbols("x u d")
     plant = NonlinearPlant("p", (x,), (u,), (-x + u + 2 * sp.sin(x) * d,), (x,), disturbances=(d,))
     assert plant.f == (-x + u,)  # what estimators and T–S models see
-    assert plant.disturbance_terms == (2 * sp.sin(x) * d,)
+    assert plant.f_disturbed == (-x + u + 2 * sp.sin(x) * d,)
     assert plant.rhs([0.5], [1.0], d=[0.3])[0] == pytest.approx(-0.5 + 1.0 + 0.6 * np.sin(0.5))
     assert plant.rhs([0.5], [1.0])[0] == pytest.approx(0.5)
     again = dataclasses.replace(plant, params={})  # as a parameter study rebuilds it
-    assert again.disturbance_terms == plant.disturbance_terms and hash(again) == hash(plant)
+    assert again.f_disturbed == plant.f_disturbed and hash(again) == hash(plant)
 
 
 def test_disturbance_errors_say_what_to_declare(tmp_path):

@@ -247,11 +247,10 @@ def check_report(config: Config | str | Path) -> str:
     config = _as_config(config)
     plant = config.plant
     eqs = [f"  d{s}/dt = {e}" for s, e in zip(plant.state_names, plant.f, strict=True)]
-    for k, term in enumerate(plant.disturbance_terms or ()):
-        if term != 0:
-            eqs[k] += f"  + ({term})  [disturbance {', '.join(plant.disturbance_names)}: " + (
-                "in the simulated plant, not in the estimator's model]"
-            )
+    names = ", ".join(plant.disturbance_names)
+    for k, (e0, e) in enumerate(zip(plant.f, plant.f_disturbed or (), strict=False)):
+        if e != e0:
+            eqs[k] = f"  d{plant.state_names[k]}/dt = {e}  [the estimators' model: at {names} = 0]"
     outs = [f"  {y} = {e}" for y, e in zip(plant.output_names, plant.h, strict=True)]
     params = ", ".join(f"{k} = {v:g}" for k, v in plant.params.items()) or "none"
     lines = [

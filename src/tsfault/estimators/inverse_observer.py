@@ -21,7 +21,7 @@ uses (at least m); without a choice the inverse is the left inverse (51+) of eve
 
 The disturbance inputs ``d`` of a plant that has some are unknown to both forms (their model
 is the plant at ``d = 0``); the nonlinear form takes ``disturbance = "known"`` for a measured
-``d``: its observer runs ``f(x̂, v̂) + f_d(x̂, v̂, d)`` and its inverse reads ``d``
+``d``: its observer runs ``f(x̂, v̂, d)`` and its inverse reads ``d``
 (:func:`~tsfault.inverse.nonlinear.nonlinear_inverse` with ``known_disturbances``).
 """
 
@@ -264,7 +264,7 @@ class NonlinearInverseObserver(Strategy2Gains, FilteredDerivatives, Estimator):
 
     def emit_dynamics(self, w: CodeWriter, dims: Dims) -> None:
         """Remark 4: ``x̂' = f(x̂, u + μ̂) − Σ h_i K_i (h(x̂) − y)`` on the estimator's own model
-        (``+ f_d(x̂, u + μ̂, d)`` with the measured ``d`` for ``disturbance = "known"``)."""
+        (``f(x̂, u + μ̂, d)`` with the measured ``d`` for ``disturbance = "known"``)."""
         n, m, p = dims.n, dims.m, dims.p
         at = w.at
         K = w.param("obs_K", self.gains)

@@ -92,7 +92,7 @@ def sample_region(plant: NonlinearPlant, samples: int, seed: int | np.random.Gen
 def _param_map(plant: NonlinearPlant) -> dict[sp.Symbol, sp.Float]:
     declared = set(plant.states) | set(plant.inputs) | set(plant.disturbances)
     symbols: set[sp.Symbol] = set()
-    for e in (*plant.f, *plant.h, *(plant.disturbance_terms or ())):
+    for e in (*plant.f, *plant.h, *(plant.f_disturbed or ())):
         symbols |= e.free_symbols
     return {
         s: sp.Float(plant.params[s.name])
@@ -240,10 +240,11 @@ def nonlinear_inverse(
     every output, with the left inverse (module doc) when ``p > m``.
 
     ``known_disturbances``: the plant's disturbance inputs ``d`` are measured; the Lie
-    derivatives run along the whole ``f(x, v) + f_d(x, v, d)`` with ``d`` held constant (its
-    derivatives are taken as zero: exact for a constant or piecewise-constant ``d`` between
-    its jumps, an error of the order of ``d'`` otherwise) and the inverse reads ``d``
-    (:attr:`NonlinearInverse.disturbances`). Default: ``d`` unknown, the model at ``d = 0``.
+    derivatives run along the whole ``f(x, v, d)`` (``plant.f_disturbed``) with ``d`` held
+    constant (its derivatives are taken as zero: exact for a constant or piecewise-constant
+    ``d`` between its jumps, an error of the order of ``d'`` otherwise) and the inverse reads
+    ``d`` (:attr:`NonlinearInverse.disturbances`). Default: ``d`` unknown, the model at
+    ``d = 0``.
 
     ``max_order`` (default ``n``) bounds the number of Lie derivatives per output. Dependence
     on ``v`` is structural (after sympy's automatic simplification): a dependence that
@@ -282,8 +283,7 @@ def nonlinear_inverse(
         raise NotApplicableError(
             f"plant {name!r} declares no disturbance inputs; a known disturbance needs one"
         )
-    f_d = plant.disturbance_terms if known else (0,) * n
-    f = sp.Matrix([a + b for a, b in zip(plant.f, f_d, strict=True)])
+    f = sp.Matrix(plant.f_disturbed if known else plant.f)
     zero_v = {s: sp.Integer(0) for s in v}
     pmap = _param_map(plant)
 

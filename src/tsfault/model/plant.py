@@ -59,35 +59,27 @@ def _as_expr(value: Any, what: str) -> sp.Expr:
 
 
 def _split_disturbances(
-    name: str, f: tuple[sp.Expr, ...], states, dist: tuple[sp.Symbol, ...], given
+    name: str, f: tuple[sp.Expr, ...], dist: tuple[sp.Symbol, ...], given
 ) -> tuple[tuple[sp.Expr, ...], tuple[sp.Expr, ...] | None]:
-    """``(f(x, v, 0), f_d)``: the model without the disturbances and what they add.
+    """``(f(x, v, 0), f(x, v, d))``: the model without the disturbances and the whole plant.
 
-    ``f`` using ``dist`` is split (``f_d = f - f(x, v, 0)``); ``given`` terms (with ``f`` free
-    of ``dist``, as :func:`dataclasses.replace` passes them back) are kept as they are."""
+    ``f`` using ``dist`` is the whole plant; ``given`` whole equations (with ``f`` free of
+    ``dist``, as :func:`dataclasses.replace` passes them back) must give ``f`` at ``d = 0``."""
     if not dist:
         if given is not None:
-            raise InvalidValueError(
-                f"NonlinearPlant {name!r} has disturbance_terms but no disturbances"
-            )
+            raise InvalidValueError(f"NonlinearPlant {name!r} has f_disturbed but no disturbances")
         return f, None
     zero = {s: sp.Integer(0) for s in dist}
     nominal = tuple(e.xreplace(zero) for e in f)
-    split = tuple(e - e0 for e, e0 in zip(f, nominal, strict=True))
     if given is None:
-        return nominal, split
-    terms = tuple(_as_expr(e, f"NonlinearPlant {name!r} disturbance_terms") for e in given)
-    if len(terms) != len(states):
-        raise ShapeError(
-            f"NonlinearPlant {name!r} disturbance_terms has {len(terms)} components; "
-            f"expected {len(states)} (one per state)"
-        )
-    if any(e != 0 for e in split):
+        return nominal, f
+    whole = tuple(_as_expr(e, f"NonlinearPlant {name!r} f_disturbed") for e in given)
+    if len(whole) != len(f) or any(e.xreplace(zero) != e0 for e, e0 in zip(whole, f, strict=True)):
         raise InvalidValueError(
-            f"NonlinearPlant {name!r}: f uses the disturbances and disturbance_terms is given "
-            "too; give one of them"
+            f"NonlinearPlant {name!r}: f must be f_disturbed at d = 0 (give f with the "
+            "disturbances in it, or both consistent)"
         )
-    return f, terms
+    return f, whole
 
 
 def _as_symbols(values: Any, what: str) -> tuple[sp.Symbol, ...]:
@@ -133,13 +125,13 @@ class NonlinearPlant:
         Output names; default ``("y1", ..., "yp")``.
     disturbances : tuple of sympy.Symbol, length q
         Disturbance inputs ``d``: signals that enter the dynamics but are neither actuated nor
-        faulted (a load torque, an inflow). ``f`` may use them; it is then split into the
-        model ``f(x, v) = f(x, v, 0)`` that estimators and T–S models see (``d`` is unknown
-        to them, modelled as 0) and :attr:`disturbance_terms`. Default none.
-    disturbance_terms : tuple of sympy.Expr, length n, or None
-        ``f_d(x, v, d) = f(x, v, d) - f(x, v, 0)``: what ``d`` adds to ``x'``. Filled by the
-        split above; given directly, ``f`` must not use ``d``. The simulator integrates
-        ``x' = f(x, v) + f_d(x, v, d)`` (:meth:`f_disturbed_tape`).
+        faulted (a load torque, an inflow). ``f`` may use them; then :attr:`f_disturbed` keeps
+        the given ``f(x, v, d)``, the plant the simulator integrates (:meth:`f_disturbed_tape`),
+        and ``f`` becomes ``f(x, v, 0)``, the model every estimator and T–S construction sees
+        (``d`` is unknown to them, modelled as 0). Default none.
+    f_disturbed : tuple of sympy.Expr, length n, or None
+        ``f(x, v, d)``; set by the split above (given directly, ``f`` must equal it at
+        ``d = 0``); ``None`` without disturbances.
 
     Raises
     ------
@@ -161,7 +153,7 @@ class NonlinearPlant:
     bounds: tuple[tuple[float, float], ...] | None = None
     output_names: tuple[str, ...] | None = None
     disturbances: tuple[sp.Symbol, ...] = ()
-    disturbance_terms: tuple[sp.Expr, ...] | None = None
+    f_disturbed: tuple[sp.Expr, ...] | None = None
     _cache: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     # construction and validation ----------------------------------------------------------
@@ -230,7 +222,7 @@ class NonlinearPlant:
                 seen[nm] = kind
 
         dist = _as_symbols(self.disturbances, f"NonlinearPlant {name!r} disturbances")
-        f, f_d = _split_disturbances(name, f, states, dist, self.disturbance_terms)
+        f, f_dist = _split_disturbances(name, f, dist, self.f_disturbed)
         for nm in (s.name for s in dist):
             if nm in seen:
                 raise InvalidValueError(
@@ -240,9 +232,9 @@ class NonlinearPlant:
             seen[nm] = "disturbance"
         self._check_symbols(name, "f", f, set(states) | set(inputs), params)
         self._check_symbols(name, "h", h, set(states), params)
-        if f_d is not None:
+        if f_dist is not None:
             allowed = set(states) | set(inputs) | set(dist)
-            self._check_symbols(name, "disturbance_terms", f_d, allowed, params)
+            self._check_symbols(name, "f_disturbed", f_dist, allowed, params)
 
         bounds = None
         if self.bounds is not None:
@@ -284,7 +276,7 @@ class NonlinearPlant:
         object.__setattr__(self, "bounds", bounds)
         object.__setattr__(self, "output_names", output_names)
         object.__setattr__(self, "disturbances", dist)
-        object.__setattr__(self, "disturbance_terms", f_d)
+        object.__setattr__(self, "f_disturbed", f_dist)
 
     @staticmethod
     def _check_symbols(
@@ -331,7 +323,7 @@ class NonlinearPlant:
                 self.bounds,
                 self.output_names,
                 self.disturbances,
-                self.disturbance_terms,
+                self.f_disturbed,
             )
         )
 
@@ -376,7 +368,7 @@ class NonlinearPlant:
         """``{symbol: Float(value)}`` for every parameter symbol occurring in ``f`` or ``h``."""
         if "param_map" not in self._cache:
             symbols: set[sp.Symbol] = set()
-            for e in (*self.f, *self.h, *(self.disturbance_terms or ())):
+            for e in (*self.f, *self.h, *(self.f_disturbed or ())):
                 symbols |= e.free_symbols
             declared = set(self.states) | set(self.inputs) | set(self.disturbances)
             self._cache["param_map"] = {
@@ -426,10 +418,8 @@ class NonlinearPlant:
                 tape = compile_tape(self.h_numeric(), self.states)
             elif key == "rhs_d":
                 pm = self._param_map()
-                f_d = [e.xreplace(pm) for e in self.disturbance_terms or ()]
-                f_d = f_d or [sp.Integer(0)] * self.n_states
-                full = [a + b for a, b in zip(self.f_numeric(), f_d, strict=True)]
-                tape = compile_tape(full, (*xu, *self.disturbances))
+                whole = [e.xreplace(pm) for e in self.f_disturbed or self.f]
+                tape = compile_tape(whole, (*xu, *self.disturbances))
             else:  # "jacobians", row-major blocks df/dx, df/du, dh/dx
                 fx, fu, hx = self.jacobian_exprs()
                 tape = compile_tape([*fx, *fu, *hx], xu)
@@ -441,8 +431,8 @@ class NonlinearPlant:
         return self._tape("rhs")
 
     def f_disturbed_tape(self) -> Tape:
-        """``f + f_d`` compiled over ``[x, v, d]``: the plant with its disturbance inputs, what
-        the simulator runs when the plant has some (:attr:`disturbances`)."""
+        """:attr:`f_disturbed` compiled over ``[x, v, d]``: the plant with its disturbance
+        inputs, what the simulator runs when the plant has some (:attr:`disturbances`)."""
         return self._tape("rhs_d")
 
     def h_tape(self) -> Tape:
@@ -463,7 +453,8 @@ class NonlinearPlant:
         return arr
 
     def rhs(self, x: Any, u: Any, mu: Any = None, d: Any = None) -> np.ndarray:
-        """``f(x, u + mu)``, paper (2), plus ``f_d(x, u + mu, d)`` if ``d`` is given; shape (n,).
+        """``f(x, u + mu)``, paper (2), or ``f(x, u + mu, d)`` (:attr:`f_disturbed`) if ``d`` is
+        given; shape (n,).
 
         ``x`` has shape (n,), ``u`` and ``mu`` (default zero) shape (m,), ``d`` (q,).
         """

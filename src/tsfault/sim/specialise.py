@@ -15,8 +15,8 @@ equations, each reading what the previous ones wrote):
 6. the derivative estimate ``d[k] ≈ y^{(k)}`` (e.g. the filter (45));
 7. the fault reconstruction ``μ̂`` (e.g. (53) or (46));
 8. the estimator's dynamics;
-9. the plant ``ẋ = f(x, u + μ) + ω`` (2), with ``+ f_d(x, u + μ, d)`` for a plant with
-   disturbance inputs ``d`` (frozen in data mode);
+9. the plant ``ẋ = f(x, u + μ) + ω`` (2), ``f(x, u + μ, d)`` for a plant with disturbance
+   inputs ``d`` (frozen in data mode);
 
 and records ``[u, y, μ, μ̂]`` (and ``d``). The disturbances ``d(t)`` are terms of the same
 signal table as the fault, on channels ``m .. m + q - 1`` of the work block ``mu``: the plant
@@ -241,7 +241,7 @@ def _emit_rhs(w: CodeWriter, plant, estimator, controller, model, dims: Dims, mo
     if mode == "closed-loop":
         vin = [f"{at(N.u, a)} + {at('mu', a)}" for a in range(m)]
         if q:
-            w.comment("plant x' = f(x, u + mu) + f_d(x, u + mu, d) + w (2)")
+            w.comment("plant x' = f(x, u + mu, d) + w (2), d the disturbance inputs")
             tape, vin = plant.f_disturbed_tape(), vin + [at(N.dist, k) for k in range(q)]
         else:
             w.comment("plant x' = f(x, u + mu) + w (2)")
