@@ -37,7 +37,7 @@ from typing import Literal
 
 import numpy as np
 
-from tsfault.control.base import Controller
+from tsfault.control.base import Controller, controller_initial_state, controller_state_names
 from tsfault.errors import InvalidValueError
 from tsfault.estimators.base import Dims, Names
 from tsfault.model.codegen import CodeWriter
@@ -138,11 +138,10 @@ class Compensated:
 
     def state_names(self, plant) -> tuple[str, ...]:
         """The nominal controller's own states (e.g. a PI controller's integrators)."""
-        names = getattr(self.nominal, "state_names", None)
-        return tuple(names(plant)) if names is not None else ()
+        return controller_state_names(self.nominal, plant)
 
     def initial_state(self, plant) -> np.ndarray:
-        return self.nominal.initial_state(plant)
+        return controller_initial_state(self.nominal, plant)
 
     #: The record block the loop adds for this controller: 1 where a channel is compensated.
     record = (("ftc_on", "ftc_on"),)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
+from tsfault.control.base import Feedback
 from tsfault.control.pdc import check_feedback, time_signals
 from tsfault.errors import InvalidValueError, ShapeError
 from tsfault.estimators.base import Names
@@ -59,7 +60,7 @@ class PIController:
     outputs: tuple[int, ...]
     reference: tuple[sp.Expr, ...]
     time: sp.Symbol = TIME
-    feedback: str = "estimate"
+    feedback: Feedback = "estimate"
     xi0: tuple[float, ...] | None = None
     name: str = "pi"
 

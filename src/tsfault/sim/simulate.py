@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from tsfault.control.base import Controller
+from tsfault.control.base import Controller, controller_initial_state, controller_state_names
 from tsfault.errors import InvalidValueError, ShapeError
 from tsfault.estimators.base import Estimator
 from tsfault.limits import check_allocation
@@ -26,7 +26,7 @@ from tsfault.sim.signals import (
     noise_table,
     with_disturbances,
 )
-from tsfault.sim.specialise import Kernel, controller_state_names, specialise
+from tsfault.sim.specialise import Kernel, specialise
 
 if TYPE_CHECKING:
     from tsfault.model.ts_model import TSModel
@@ -342,7 +342,7 @@ def bind(
         if estimator.derivative is not None:  # at rest on the initial output
             parts.append(estimator.derivative.initial_state(plant.output(scenario.x0)))
     if "xc" in kernel.states:
-        parts.append(np.asarray(controller.initial_state(plant), dtype=float).reshape(-1))
+        parts.append(controller_initial_state(controller, plant))
     s0 = np.concatenate(parts)
     if s0.shape[0] != kernel.states.size:
         raise ShapeError(f"xhat0 gives {s0.shape[0]} states; expected {kernel.states.size}")

@@ -38,6 +38,7 @@ from types import ModuleType
 
 import numpy as np
 
+from tsfault.control.base import controller_state_names
 from tsfault.errors import NotApplicableError
 from tsfault.estimators.base import Dims, Estimator, Names
 from tsfault.model.codegen import Block, CodeWriter, Layout
@@ -260,14 +261,6 @@ def _emit_rhs(w: CodeWriter, plant, estimator, controller, model, dims: Dims, mo
             w.line(f"{at(f'rec_{name}', k)} = {at(work, k)}")
     for k in range(q):
         w.line(f"{at('rec_dist', k)} = {at(N.dist, k)}")
-
-
-def controller_state_names(controller, plant) -> tuple[str, ...]:
-    """The names of a controller's own states (its ``state_names(plant)``; none for a static
-    law): block ``"xc"`` of the augmented state, after the derivative estimator's, which the
-    controller's ``emit`` reads as ``xc`` and whose derivative it writes into ``dxc``."""
-    names = getattr(controller, "state_names", None)
-    return tuple(names(plant)) if names is not None else ()
 
 
 def _extra_records(controller, mode: str) -> tuple[tuple[str, str], ...]:
