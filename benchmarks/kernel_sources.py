@@ -19,7 +19,7 @@ import json
 import sys
 from pathlib import Path
 
-from tsfault.cases import all_cases, build_case
+from tsfault import all_cases, build_case
 from tsfault.resolve import build
 from tsfault.sim.simulate import model_of
 from tsfault.sim.specialise import specialise
