@@ -16,7 +16,8 @@ import pytest
 from tsfault.config import build_setup, check_report
 from tsfault.errors import ConfigError, NotApplicableError
 from tsfault.inverse.linear import ts_inverse
-from tsfault.model.membership import Premise, triangular_partition
+from tsfault.model.membership import triangular_partition
+from tsfault.model.premise import Premise
 from tsfault.model.ts_model import TSModel
 from tsfault.sim.simulate import simulate
 

@@ -10,8 +10,9 @@ import sympy as sp
 
 from tsfault.errors import ExpressionError, ShapeError
 from tsfault.model.local import affine_residuals, jacobian_linearisation, local_approximation
-from tsfault.model.membership import Premise, triangular_partition
+from tsfault.model.membership import triangular_partition
 from tsfault.model.plant import NonlinearPlant
+from tsfault.model.premise import Premise
 
 x1, x2, u = sp.symbols("x1 x2 u")
 

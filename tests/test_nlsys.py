@@ -28,7 +28,8 @@ from tsfault.interop.nlsys import (
     simulate_nlsys,
     ts_model_from_nlsys,
 )
-from tsfault.model.membership import Premise, triangular_partition
+from tsfault.model.membership import triangular_partition
+from tsfault.model.premise import Premise
 from tsfault.sim.estimate import estimate_from_data
 from tsfault.sim.signals import FaultProfile, FaultTerm
 

@@ -11,8 +11,9 @@ from hypothesis import strategies as st
 from tsfault.errors import ExpressionError, InvalidValueError, NotApplicableError
 from tsfault.model.expressions import parse_expression
 from tsfault.model.local import jacobian_linearisation
-from tsfault.model.membership import Premise, triangular_partition
+from tsfault.model.membership import triangular_partition
 from tsfault.model.plant import NonlinearPlant
+from tsfault.model.premise import Premise
 from tsfault.model.sector import (
     check_sector_model,
     expanded_size,

@@ -16,13 +16,9 @@ import sympy as sp
 from tsfault.config.reader import Section, kind_of, to_array
 from tsfault.errors import ConfigError, TsfaultError
 from tsfault.model.expressions import parse_expression
-from tsfault.model.membership import (
-    FuzzyPartition,
-    MembershipFunction,
-    Premise,
-    triangular_partition,
-)
+from tsfault.model.membership import FuzzyPartition, MembershipFunction, triangular_partition
 from tsfault.model.plant import NonlinearPlant
+from tsfault.model.premise import Premise
 from tsfault.model.sector import expression_text
 
 PREMISE_KEYS = ("variable", "name", "centres", "range", "sets")

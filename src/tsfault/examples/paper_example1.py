@@ -31,8 +31,9 @@ import sympy as sp
 from tsfault.errors import UnknownCaseError
 from tsfault.examples._common import frozen
 from tsfault.model.local import local_approximation
-from tsfault.model.membership import FuzzyPartition, MembershipFunction, Premise
+from tsfault.model.membership import FuzzyPartition, MembershipFunction
 from tsfault.model.plant import NonlinearPlant
+from tsfault.model.premise import Premise
 from tsfault.model.ts_model import TSModel
 from tsfault.sim.signals import FaultProfile, FaultTerm
 

@@ -31,8 +31,9 @@ from tsfault.control.backstepping import backstepping_tracking_law
 from tsfault.errors import InvalidValueError, UnknownCaseError
 from tsfault.examples._common import frozen
 from tsfault.model.local import LinearisationInfo, jacobian_linearisation
-from tsfault.model.membership import Premise, triangular_partition
+from tsfault.model.membership import triangular_partition
 from tsfault.model.plant import NonlinearPlant
+from tsfault.model.premise import Premise
 from tsfault.model.ts_model import TSModel
 from tsfault.sim.signals import FaultProfile, FaultTerm
 

@@ -6,12 +6,11 @@ from tsfault.model.membership import (
     TRAPEZOID,
     FuzzyPartition,
     MembershipFunction,
-    Premise,
-    PremiseArrays,
     mf_value,
     rule_weights_into,
     triangular_partition,
 )
+from tsfault.model.premise import Premise, PremiseArrays
 from tsfault.model.ts_model import TSModel
 
 __all__ = [

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 from tsfault.model.codegen import CodeWriter
 from tsfault.model.expressions import parse_expression
-from tsfault.model.membership import Premise, mf_grade
+from tsfault.model.membership import mf_grade
 from tsfault.model.plant import NonlinearPlant
+from tsfault.model.premise import Premise
 from tsfault.model.tape import Tape, compile_tape
 
 

@@ -47,8 +47,9 @@ from sympy.printing.str import StrPrinter
 
 from tsfault.errors import ExpressionError, InvalidValueError, NotApplicableError, ShapeError
 from tsfault.model.expressions import parse_expression
-from tsfault.model.membership import FuzzyPartition, MembershipFunction, Premise
+from tsfault.model.membership import FuzzyPartition, MembershipFunction
 from tsfault.model.plant import NonlinearPlant
+from tsfault.model.premise import Premise
 from tsfault.model.sector_form import (
     MAX_EXPANDED_TERMS,
     constant_terms,

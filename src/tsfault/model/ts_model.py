@@ -29,7 +29,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from tsfault.errors import InvalidValueError, ShapeError
-from tsfault.model.membership import FuzzyPartition, MembershipFunction, Premise
+from tsfault.model.membership import FuzzyPartition, MembershipFunction
+from tsfault.model.premise import Premise
 
 __all__ = ["TSModel"]
 
