@@ -29,7 +29,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from tsfault.design.pi_lmi import (
+from tsfault.design.pi_model import (
     EXO_MODELS,
     augment,
     exo_disturbance,
