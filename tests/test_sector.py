@@ -12,10 +12,10 @@ from tsfault.errors import ExpressionError, InvalidValueError, NotApplicableErro
 from tsfault.model.expressions import parse_expression
 from tsfault.model.local import jacobian_linearisation
 from tsfault.model.membership import triangular_partition
+from tsfault.model.model_check import check_sector_model
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.premise import Premise
 from tsfault.model.sector import (
-    check_sector_model,
     expanded_size,
     expression_text,
     find_terms,

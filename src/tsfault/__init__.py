@@ -33,7 +33,7 @@ __version__ = "0.1.0"
 _API = {
     "NonlinearPlant": "tsfault.model.plant",
     "TSModel": "tsfault.model.ts_model",
-    "Premise": "tsfault.model.membership",
+    "Premise": "tsfault.model.premise",
     "FuzzyPartition": "tsfault.model.membership",
     "MembershipFunction": "tsfault.model.membership",
     "triangular_partition": "tsfault.model.membership",

@@ -3,7 +3,7 @@
 Two measures (:func:`model_error_lines`):
 
 * on the region: the blended model against the plant at random points
-  (:func:`~tsfault.model.sector.check_sector_model`; the relative error divides by
+  (:func:`~tsfault.model.model_check.check_sector_model`; the relative error divides by
   ``max(1, |f|_inf)`` at each point);
 * for a Jacobian model, at its own operating points
   (:func:`~tsfault.model.local.operating_point_errors`): zero when the rules keep their affine
@@ -24,7 +24,7 @@ import numpy as np
 from tsfault.errors import TsfaultError
 from tsfault.estimators import registry
 from tsfault.model.local import operating_point_errors
-from tsfault.model.sector import SectorCheck, check_sector_model
+from tsfault.model.model_check import SectorCheck, check_sector_model
 
 #: Relative error of the blended T–S model against the plant above which check warns.
 MODEL_ERROR_WARNING = 0.1

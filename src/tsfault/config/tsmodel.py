@@ -44,8 +44,9 @@ from tsfault.config.reader import Section, check_name
 from tsfault.errors import ConfigError, TsfaultError
 from tsfault.model.linear_model import nonlinear_entry, one_rule_model
 from tsfault.model.local import LinearisationInfo, jacobian_linearisation, local_approximation
+from tsfault.model.model_check import SectorCheck, check_sector_model
 from tsfault.model.plant import NonlinearPlant
-from tsfault.model.sector import SectorCheck, SectorModel, check_sector_model, sector_model
+from tsfault.model.sector import SectorModel, sector_model
 from tsfault.model.ts_model import TSModel
 
 METHODS = ("local", "jacobian", "sector", "given", "linear")

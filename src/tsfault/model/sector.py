@@ -63,10 +63,8 @@ from tsfault.model.ts_model import TSModel
 __all__ = [
     "MAX_EXPANDED_TERMS",
     "MAX_TERMS",
-    "SectorCheck",
     "SectorModel",
     "SectorTerm",
-    "check_sector_model",
     "expanded_size",
     "expression_text",
     "find_terms",
@@ -360,6 +358,47 @@ def sector_model(
     if not isinstance(plant, NonlinearPlant):
         raise InvalidValueError(f"plant is {type(plant).__name__}; expected a NonlinearPlant")
     raw = list(find_terms(plant) if terms is None else terms)
+    names = _term_names(plant, raw, names)
+    if bounds is not None and len(bounds) != len(raw):
+        raise ShapeError(f"bounds has {len(bounds)} entries; expected {len(raw)} (one per term)")
+    exprs = []
+    for j, t in enumerate(raw):
+        if not isinstance(t, sp.Expr):
+            raise ExpressionError(f"term {names[j]} is {type(t).__name__}; expected sympy")
+        exprs.append(t.xreplace(_param_values(plant, [t])))
+    zs = tuple(sp.Symbol(s) for s in names)
+    out_terms = [
+        _sector_term(plant, nm, e, None if bounds is None else bounds[j], samples)
+        for j, (nm, e) in enumerate(zip(names, exprs, strict=True))
+    ]
+    a_z, b_z, c_z = _sector_matrices(plant, exprs, zs, (A, B, C), greedy=terms is not None)
+    premise, a, b, c = _vertex_rules(out_terms, zs, a_z, b_z, c_z)
+    const = constant_terms(plant)  # f's constant part: every rule's affine term
+    model = TSModel(
+        a,
+        b,
+        c,
+        premise,
+        name=name if name is not None else f"{plant.name} (sector nonlinearity)",
+        state_names=plant.state_names,
+        input_names=plant.input_names,
+        output_names=plant.output_names,
+        affine=np.repeat(const[None], len(a), axis=0) if np.any(const != 0.0) else None,
+    )
+    return SectorModel(
+        model=model,
+        premise=premise,
+        terms=tuple(out_terms),
+        z=zs,
+        A_z=sp.ImmutableMatrix(a_z),
+        B_z=sp.ImmutableMatrix(b_z),
+        C_z=sp.ImmutableMatrix(c_z),
+    )
+
+
+def _term_names(plant: NonlinearPlant, raw: list, names: Sequence[str] | None) -> list[str]:
+    """The names of the ``k`` terms (default ``z1 .. zk``), checked: at least one term, at most
+    :data:`MAX_TERMS`, distinct, and none a state, input or parameter of the plant."""
     if not raw:
         raise NotApplicableError(
             f"plant {plant.name!r} has no nonlinear terms in A(x), B(x), C(x): it is linear; "
@@ -381,62 +420,61 @@ def sector_model(
             f"term names {names} must be distinct and differ from the plant's states, inputs "
             f"and parameters (clash: {clash})"
         )
-    if bounds is not None and len(bounds) != k:
-        raise ShapeError(f"bounds has {len(bounds)} entries; expected {k} (one per term)")
-    exprs = []
-    for j, t in enumerate(raw):
-        if not isinstance(t, sp.Expr):
-            raise ExpressionError(f"term {names[j]} is {type(t).__name__}; expected sympy")
-        exprs.append(t.xreplace(_param_values(plant, [t])))
-    zs = tuple(sp.Symbol(s) for s in names)
-    state_syms = {s.name: s for s in plant.states}
+    return names
 
-    out_terms = []
-    for j, (nm, e) in enumerate(zip(names, exprs, strict=True)):
-        what = f"term {nm}"
-        lo, hi = term_range(plant, e, samples=samples, what=what)
-        sampled = (lo, hi)
-        given = None if bounds is None else bounds[j]
-        if given is not None:
-            glo, ghi = float(given[0]), float(given[1])
-            tol = RANGE_TOL * max(1.0, abs(lo), abs(hi))
-            if not (glo < ghi):
-                raise InvalidValueError(f"{what} bounds [{glo:g}, {ghi:g}]; expected lo < hi")
-            if glo > lo + tol or ghi < hi - tol:
-                raise InvalidValueError(
-                    f"{what} = {e} ranges over [{lo:.10g}, {hi:.10g}] on the region; the given "
-                    f"bounds [{glo:g}, {ghi:g}] do not contain it (widen them or leave them out)"
-                )
-            lo, hi = glo, ghi
-        if not hi - lo > 1e-12 * max(1.0, abs(lo), abs(hi)):
-            raise NotApplicableError(
-                f"{what} = {e} is constant ({lo:.10g}) on the region; it is not a nonlinearity "
-                "(leave it out)"
+
+def _sector_term(plant: NonlinearPlant, nm: str, e: sp.Expr, given, samples: int) -> SectorTerm:
+    """Term ``nm = e`` with its range on the region (sampled, or ``given`` if that contains
+    it), refused if constant there or if it cannot be printed as a premise variable."""
+    what = f"term {nm}"
+    lo, hi = term_range(plant, e, samples=samples, what=what)
+    sampled = (lo, hi)
+    if given is not None:
+        glo, ghi = float(given[0]), float(given[1])
+        tol = RANGE_TOL * max(1.0, abs(lo), abs(hi))
+        if not (glo < ghi):
+            raise InvalidValueError(f"{what} bounds [{glo:g}, {ghi:g}]; expected lo < hi")
+        if glo > lo + tol or ghi < hi - tol:
+            raise InvalidValueError(
+                f"{what} = {e} ranges over [{lo:.10g}, {hi:.10g}] on the region; the given "
+                f"bounds [{glo:g}, {ghi:g}] do not contain it (widen them or leave them out)"
             )
-        text = expression_text(e)
-        try:
-            back = parse_expression(text, state_syms, what=f"premise variable of {what}")
-        except ExpressionError as exc:
-            raise ExpressionError(
-                f"{what} = {e} cannot serve as a premise variable: {exc}"
-            ) from None
-        if back.free_symbols - set(plant.states):
-            raise ExpressionError(f"{what} = {text} does not depend on the states only")
-        out_terms.append(SectorTerm(nm, e, text, lo, hi, sampled))
+        lo, hi = glo, ghi
+    if not hi - lo > 1e-12 * max(1.0, abs(lo), abs(hi)):
+        raise NotApplicableError(
+            f"{what} = {e} is constant ({lo:.10g}) on the region; it is not a nonlinearity "
+            "(leave it out)"
+        )
+    text = expression_text(e)
+    state_syms = {s.name: s for s in plant.states}
+    try:
+        back = parse_expression(text, state_syms, what=f"premise variable of {what}")
+    except ExpressionError as exc:
+        raise ExpressionError(f"{what} = {e} cannot serve as a premise variable: {exc}") from None
+    if back.free_symbols - set(plant.states):
+        raise ExpressionError(f"{what} = {text} does not depend on the states only")
+    return SectorTerm(nm, e, text, lo, hi, sampled)
 
+
+def _sector_matrices(plant: NonlinearPlant, exprs, zs, given, *, greedy: bool):
+    """``A(z)``, ``B(z)``, ``C(z)``: the given ones (checked in shape and symbols), the others
+    from :func:`sector_form`; each entry affine in every term."""
     n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
-    if A is None and B is None and C is None:
-        a_z, b_z, c_z = sector_form(plant, exprs, zs, greedy=terms is not None)
-    else:
-        allowed = set(zs)
-        auto = None
-        if A is None or B is None or C is None:
-            auto = sector_form(plant, exprs, zs, greedy=terms is not None)
-        a_z = auto[0] if A is None else _as_matrix(A, (n, n), "A(z)", allowed)
-        b_z = auto[1] if B is None else _as_matrix(B, (n, m), "B(z)", allowed)
-        c_z = auto[2] if C is None else _as_matrix(C, (p, n), "C(z)", allowed)
+    A, B, C = given
+    auto = None
+    if A is None or B is None or C is None:
+        auto = sector_form(plant, exprs, zs, greedy=greedy)
+    allowed = set(zs)
+    a_z = auto[0] if A is None else _as_matrix(A, (n, n), "A(z)", allowed)
+    b_z = auto[1] if B is None else _as_matrix(B, (n, m), "B(z)", allowed)
+    c_z = auto[2] if C is None else _as_matrix(C, (p, n), "C(z)", allowed)
     _check_affine({"A(z)": a_z, "B(z)": b_z, "C(z)": c_z}, zs)
+    return a_z, b_z, c_z
 
+
+def _vertex_rules(out_terms, zs, a_z, b_z, c_z):
+    """The premise (two shoulders per term, :meth:`Premise.grid` order) and the matrices of
+    each rule: ``A(z)``, ``B(z)``, ``C(z)`` at the rule's vertex of the terms' box."""
     parts = tuple(
         FuzzyPartition(
             t.name,
@@ -451,9 +489,9 @@ def sector_model(
     )
     premise = Premise.grid(tuple(t.text for t in out_terms), parts)
     L = premise.n_rules
-    a = np.empty((L, n, n))
-    b = np.empty((L, n, m))
-    c = np.empty((L, p, n))
+    a = np.empty((L, *a_z.shape))
+    b = np.empty((L, *b_z.shape))
+    c = np.empty((L, *c_z.shape))
     for i in range(L):
         vertex = {
             z: sp.Float(t.lo if premise.rule_sets[i, j] == 0 else t.hi)
@@ -462,102 +500,4 @@ def sector_model(
         a[i] = _vertex_matrix(a_z, vertex, f"A_{i + 1}")
         b[i] = _vertex_matrix(b_z, vertex, f"B_{i + 1}")
         c[i] = _vertex_matrix(c_z, vertex, f"C_{i + 1}")
-    const = constant_terms(plant)  # f's constant part: every rule's affine term
-    model = TSModel(
-        a,
-        b,
-        c,
-        premise,
-        name=name if name is not None else f"{plant.name} (sector nonlinearity)",
-        state_names=plant.state_names,
-        input_names=plant.input_names,
-        output_names=plant.output_names,
-        affine=np.repeat(const[None], L, axis=0) if np.any(const != 0.0) else None,
-    )
-    return SectorModel(
-        model=model,
-        premise=premise,
-        terms=tuple(out_terms),
-        z=zs,
-        A_z=sp.ImmutableMatrix(a_z),
-        B_z=sp.ImmutableMatrix(b_z),
-        C_z=sp.ImmutableMatrix(c_z),
-    )
-
-
-# --------------------------------------------------------------------------------------------
-# the check
-# --------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, eq=False)
-class SectorCheck:
-    """Blended model against the plant at ``samples`` random points of the region.
-
-    ``max_error``: largest ``|f(x, u) - sum_i h_i (A_i x + B_i u + a_i)|_inf``; ``max_output_error``
-    the same for ``h``; ``max_relative_error``: ``max_error`` divided by ``max(1, |f|_inf)``
-    at each point; ``worst_point`` the ``(x, u)`` of ``max_error``.
-    """
-
-    samples: int
-    max_error: float
-    max_output_error: float
-    max_relative_error: float
-    worst_point: np.ndarray
-
-    def summary(self) -> str:
-        return (
-            f"blended model vs plant at {self.samples} points of the region: max |f - f_TS| = "
-            f"{self.max_error:.3g} (relative {self.max_relative_error:.3g}), max |h - h_TS| = "
-            f"{self.max_output_error:.3g}"
-        )
-
-
-def check_sector_model(
-    model: SectorModel | TSModel,
-    plant: NonlinearPlant,
-    *,
-    samples: int = 2000,
-    seed: int = 0,
-) -> SectorCheck:
-    """Compare the blended T–S model with ``plant`` at random points of the declared region.
-
-    States with finite bounds are sampled uniformly in them, the others in ``[-1, 1]``; inputs
-    in ``[-1, 1]``. The weights come from the model's premise variables parsed exactly as the
-    simulator parses them. Works for any :class:`TSModel` whose premise variables are strings
-    in the state names (for a sector model the error is ~1e-12).
-    """
-    ts = model.model if isinstance(model, SectorModel) else model
-    if not isinstance(ts, TSModel):
-        raise InvalidValueError(f"model is {type(model).__name__}; expected a SectorModel")
-    n, m = plant.n_states, plant.n_inputs
-    rng = np.random.default_rng(seed)
-    bounds = plant.bounds or tuple((-math.inf, math.inf) for _ in range(n))
-    lo = np.array([b[0] if math.isfinite(b[0]) and math.isfinite(b[1]) else -1.0 for b in bounds])
-    hi = np.array([b[1] if math.isfinite(b[0]) and math.isfinite(b[1]) else 1.0 for b in bounds])
-    x = lo + (hi - lo) * rng.random((samples, n))
-    u = rng.uniform(-1.0, 1.0, (samples, m))
-    syms = {s.name: s for s in plant.states}
-    zexprs = [
-        parse_expression(v, syms, what=f"premise variable {v!r}") for v in ts.premise.variables
-    ]
-    z = _rows(compile_tape(zexprs, plant.states), x)
-    h = ts.premise.weights(z)
-    f_plant = _rows(plant.f_tape(), np.hstack([x, u]))
-    y_plant = _rows(plant.h_tape(), x)
-    f_ts = np.einsum("ti,inj,tj->tn", h, ts.A, x) + np.einsum("ti,inj,tj->tn", h, ts.B, u)
-    if ts.is_affine:
-        f_ts += h @ ts.affine
-    y_ts = np.einsum("ti,ipj,tj->tp", h, ts.C, x)
-    err = np.max(np.abs(f_plant - f_ts), axis=1)
-    rel = err / np.maximum(1.0, np.max(np.abs(f_plant), axis=1))
-    k = int(np.argmax(err))
-    worst = np.concatenate([x[k], u[k]])
-    worst.setflags(write=False)
-    return SectorCheck(
-        samples=int(samples),
-        max_error=float(err[k]),
-        max_output_error=float(np.max(np.abs(y_plant - y_ts))),
-        max_relative_error=float(np.max(rel)),
-        worst_point=worst,
-    )
+    return premise, a, b, c
