@@ -60,12 +60,16 @@ def test_resume_after_sigkill_gives_the_uninterrupted_table(tmp_path, capsys):
 def test_the_store_refuses_another_study_and_starts_afresh_without_resume(tmp_path):
     setup = {"command": "montecarlo", "runs": 3}
     with StudyStore(tmp_path, setup, resume=False) as store:
-        store.put(0, {"seed": 1, "fault_rmse": [0.1 + 0.2], "x": float("nan")})
+        store.put([2, 0], [{"seed": 3}, {"seed": 1, "fault_rmse": [0.1 + 0.2], "x": float("nan")}])
     with StudyStore(tmp_path, setup, resume=True) as store:
-        row = store.done()[0]
+        assert store.done() == {0, 2} and len(store) == 2
+        row = store[0]
+        assert [r["seed"] for r in store] == [1, 3]  # in the study's order
+        with pytest.raises(IndexError, match="run 1 is not"):
+            store[1]
     assert row["fault_rmse"] == [0.1 + 0.2] and row["x"] != row["x"]  # exact; NaN kept
     with pytest.raises(UsageError, match="holds another study"):
         StudyStore(tmp_path, {**setup, "runs": 4}, resume=True)
     with StudyStore(tmp_path, setup, resume=False) as store:
-        assert store.done() == {}
+        assert store.done() == set() and list(store) == []
     assert setup_hash(setup) == setup_hash(dict(reversed(setup.items())))

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterator, Sequence
+import textwrap
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -318,6 +319,31 @@ def json_text(data: Any) -> str:
 def write_json(data: Any, path: Path) -> Path:
     """Write ``data`` as indented JSON (NaN and inf as ``null``); the file appears whole."""
     return atomic_write(Path(path), [json_text(data)], encoding="utf-8")
+
+
+def write_json_rows(
+    rows: Iterable[Any], path: Path, *, head: dict[str, Any] | None = None, key: str = "runs"
+) -> Path:
+    """Write the list ``rows`` (``head = None``), or ``{**head, key: rows}``, as
+    :func:`write_json` writes it, text for text, reading ``rows`` once as it writes (a
+    study's rows stream from its store, never all in memory); the file appears whole."""
+    return atomic_write(Path(path), _rows_chunks(rows, head, key), encoding="utf-8")
+
+
+def _rows_chunks(rows: Iterable[Any], head: dict[str, Any] | None, key: str) -> Iterator[str]:
+    level = 1
+    if head is not None:
+        level = 2
+        body = json.dumps(_clean(head), indent=2, allow_nan=False)
+        yield (body[:-2] + ",\n" if head else "{\n") + f"  {json.dumps(str(key))}: "
+    pad, first = "  " * level, True
+    yield "["
+    for row in rows:
+        text = json.dumps(_clean(row), indent=2, allow_nan=False)
+        yield ("\n" if first else ",\n") + textwrap.indent(text, pad)
+        first = False
+    yield "]" if first else "\n" + "  " * (level - 1) + "]"
+    yield "\n}\n" if head is not None else "\n"
 
 
 #: Most rows ``trajectory.csv`` gets by default (``tsfault simulate`` and ``run``).

@@ -20,6 +20,18 @@ def _window_mask(t: np.ndarray, window: tuple[float, float]) -> np.ndarray:
     return (t >= lo - 1e-12) & (t <= hi + 1e-12)
 
 
+def _window_rows(t: np.ndarray, window: tuple[float, float]) -> slice | np.ndarray:
+    """The samples of ``window``: a slice when they are consecutive (times in order), else the
+    mask. ``a[rows] - b[rows]`` has the elements of ``(a - b)[mask]`` without subtracting
+    outside the window."""
+    mask = _window_mask(t, window)
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return slice(0, 0)
+    lo, hi = int(idx[0]), int(idx[-1]) + 1
+    return slice(lo, hi) if hi - lo == idx.size else mask
+
+
 def _per_column(err: np.ndarray, fn) -> list[float | None] | None:
     if err.shape[0] == 0 or err.shape[1] == 0:
         return None
@@ -36,10 +48,10 @@ def rmse(err: np.ndarray) -> float:
 
 def fault_errors(result: SimulationResult, window=DEFAULT_WINDOW) -> dict[str, Any]:
     """``fault_rmse``, ``fault_bias`` (mean of ``μ̂ − μ``), ``fault_max_abs_error`` per channel."""
-    mask = _window_mask(result.t, window)
     if not result.has_fault_estimate:
         return {"fault_rmse": None, "fault_bias": None, "fault_max_abs_error": None}
-    err = (result.muhat - result.mu)[mask]
+    rows = _window_rows(result.t, window)
+    err = result.muhat[rows] - result.mu[rows]
     return {
         "fault_rmse": _per_column(err, rmse),
         "fault_bias": _per_column(err, np.mean),
@@ -49,10 +61,10 @@ def fault_errors(result: SimulationResult, window=DEFAULT_WINDOW) -> dict[str, A
 
 def state_errors(result: SimulationResult, window=DEFAULT_WINDOW) -> dict[str, Any]:
     """``state_rmse``: RMS of ``x̂ − x`` per state on the window (None without an estimate)."""
-    mask = _window_mask(result.t, window)
     if result.xhat.shape[1] != result.x.shape[1]:
         return {"state_rmse": None}
-    return {"state_rmse": _per_column((result.xhat - result.x)[mask], rmse)}
+    rows = _window_rows(result.t, window)
+    return {"state_rmse": _per_column(result.xhat[rows] - result.x[rows], rmse)}
 
 
 def region_excursion(result: SimulationResult) -> dict[str, Any]:
@@ -60,9 +72,10 @@ def region_excursion(result: SimulationResult) -> dict[str, Any]:
     region = result.meta.get("region")
     if region is None or result.t.size == 0:
         return {"region_exit_t": None, "outside_region_s": None}
-    lo = np.array([r[0] for r in region])
-    hi = np.array([r[1] for r in region])
-    outside = np.any((result.x < lo) | (result.x > hi), axis=1)
+    outside = np.zeros(result.t.size, dtype=bool)
+    for j, (lo, hi) in enumerate(region):  # column by column: no (n_t, n) temporaries
+        col = result.x[:, j]
+        outside |= (col < lo) | (col > hi)
     first = float(result.t[np.argmax(outside)]) if outside.any() else None
     return {
         "region_exit_t": first,

@@ -24,7 +24,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
@@ -44,39 +44,65 @@ def parallel_map(
     progress: Callable[[Iterable], Iterable] | None = None,
     chunk: int = 1,
     done: Mapping[int, Any] | None = None,
-    on_result: Callable[[int, Any], None] | None = None,
-) -> list:
+    on_result: Callable[[Sequence[int], Sequence], None] | None = None,
+    keep: bool = True,
+) -> list | None:
     """``[fn(item) for item in items]``, in order, with ``jobs`` forked worker processes.
 
     The first item to compute runs in this process (see the module docstring); where
     ``fork`` is unavailable everything runs here. Each task is ``chunk`` consecutive items
-    (many short runs per task instead of one message per run). ``done`` (index -> result):
-    results known already (a resumed study), not computed again. ``on_result(index, result)``
-    is called in this process as each result arrives (to store it). ``progress`` wraps an
-    iterable (a progress bar): it is advanced once per finished item (the ``done`` ones
-    first) and exhausted at the end, so a bar reaches N/N and closes.
+    (many short runs per task instead of one message per run). ``done`` (index -> result, or
+    only the indices with ``keep = False``): results known already (a resumed study), not
+    computed again. ``on_result(indices, results)`` is called in this process as each task's
+    results arrive (to store them, one transaction per task). ``keep = False``: the results
+    are not kept (a stored study reads them back from its store; memory stays flat) and
+    ``None`` is returned. ``progress`` wraps an iterable (a progress bar): it is advanced once
+    per finished item (the ``done`` ones first) and exhausted at the end, so a bar reaches N/N
+    and closes.
     """
+    items = list(items)
+    done = done if done is not None else {}
+    results: list | None = [None] * len(items) if keep else None
+    if keep:
+        for i in done:
+            results[i] = done[i]
+    ticks = iter(progress(range(len(items)))) if progress else iter(())
+    for _ in done:
+        next(ticks, None)
+    for indices, values in parallel_tasks(fn, items, jobs=jobs, chunk=chunk, skip=done):
+        if results is not None:
+            for i, value in zip(indices, values, strict=True):
+                results[i] = value
+        if on_result is not None:
+            on_result(indices, values)
+        for _ in indices:
+            next(ticks, None)
+    for _ in ticks:  # the last step of a bar: it counts the final item and closes
+        pass
+    return results
+
+
+def parallel_tasks(
+    fn: Callable,
+    items: Sequence,
+    *,
+    jobs: int = 1,
+    chunk: int = 1,
+    skip: Iterable[int] = (),
+) -> Iterator[tuple[tuple[int, ...], list]]:
+    """``(indices, [fn(items[i]) for i in indices])`` for each finished task, in the order the
+    tasks finish; the items whose index is in ``skip`` are not computed. See
+    :func:`parallel_map` for ``jobs`` and ``chunk``."""
     if not (isinstance(jobs, int) and jobs >= 1):
         raise InvalidValueError(f"jobs = {jobs!r}; expected an integer >= 1")
     if not (isinstance(chunk, int) and chunk >= 1):
         raise InvalidValueError(f"chunk = {chunk!r}; expected an integer >= 1")
     items = list(items)
-    done = dict(done or {})
-    results: list = [done.get(i) for i in range(len(items))]
-    ticks = iter(progress(range(len(items)))) if progress else iter(())
-
-    def finish(indices: Sequence[int], values: Sequence) -> None:
-        for i, value in zip(indices, values, strict=True):
-            results[i] = value
-            if on_result is not None:
-                on_result(i, value)
-            next(ticks, None)
-
-    for _ in done:
-        next(ticks, None)
-    todo = [i for i in range(len(items)) if i not in done]
-    if todo:
-        finish(todo[:1], [fn(items[todo[0]])])
+    skip = set(skip)
+    todo = [i for i in range(len(items)) if i not in skip]
+    if not todo:
+        return
+    yield (todo[0],), [fn(items[todo[0]])]
     rest = todo[1:]
     if jobs > 1 and len(rest) > 1 and "fork" in mp.get_all_start_methods():
         spans = [tuple(rest[k : k + chunk]) for k in range(0, len(rest), chunk)]
@@ -88,13 +114,11 @@ def parallel_map(
         ) as pool:
             futures = {pool.submit(_run_span, span): span for span in spans}
             for fut in as_completed(futures):
-                finish(futures[fut], fut.result())
+                yield futures.pop(fut), fut.result()
     else:
-        for i in rest:
-            finish([i], [fn(items[i])])
-    for _ in ticks:  # the last step of a bar: it counts the final item and closes
-        pass
-    return results
+        for k in range(0, len(rest), chunk):
+            span = tuple(rest[k : k + chunk])
+            yield span, [fn(items[i]) for i in span]
 
 
 #: In a worker: the ``(fn, items)`` of its pool, set once by the pool's initializer.

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -40,16 +40,22 @@ def noise_tau_grid(
     """Run ``case`` (a built-in case or a TOML file) for every (noise power, τ, seed), in
     ``jobs`` processes; one metrics dict per run, in that order (the same for any ``jobs``).
     ``store``: where each finished run is kept as it finishes, and the runs it holds already
-    are not run again (``--resume``)."""
+    are not run again (``--resume``); the rows are then not kept in memory, and the store is
+    returned (it reads them back in order as they are consumed)."""
     target = resolve(case)
     items = [(p, t, s) for p in noise_powers for t in taus for s in seeds]
     run = functools.partial(_grid_run, target=target)
-    return parallel_map(run, items, jobs=jobs, progress=progress, **_stored(store))
+    return _map_runs(run, items, jobs=jobs, progress=progress, store=store)
 
 
-def _stored(store: StudyStore | None) -> dict[str, Any]:
-    """The ``done`` and ``on_result`` arguments of :func:`parallel_map` for ``store``."""
-    return {} if store is None else {"done": store.done(), "on_result": store.put}
+def _map_runs(run, items, *, jobs, progress, chunk=1, store: StudyStore | None):
+    """:func:`parallel_map` of ``run`` over ``items``: the rows in order, or with a ``store``
+    the store they went into (the rows it holds already are not run again)."""
+    if store is None:
+        return parallel_map(run, items, jobs=jobs, progress=progress, chunk=chunk)
+    parallel_map(run, items, jobs=jobs, progress=progress, chunk=chunk, done=store.done(),
+                 on_result=store.put, keep=False)  # fmt: skip
+    return store
 
 
 def _grid_run(item, *, target) -> dict[str, Any]:
@@ -57,23 +63,28 @@ def _grid_run(item, *, target) -> dict[str, Any]:
     return run_setup(target.setup(noise_power=power, tau=tau, seed=seed), case=target.name)[1]
 
 
-def grid_table(rows: list[dict[str, Any]]) -> str:
-    """Text table: rows = noise power, columns = τ, cells = fault RMSE per channel (seed mean)."""
-    powers = sorted({r["noise_power"] for r in rows})
-    taus = sorted({r["tau"] for r in rows})
+def grid_table(rows: Iterable[dict[str, Any]]) -> str:
+    """Text table: rows = noise power, columns = τ, cells = fault RMSE per channel (seed mean).
+    ``rows`` is read once (a study's store streams through)."""
+    cells: dict[tuple[float, float], list] = {}
+    for r in rows:
+        cell = cells.setdefault((r["noise_power"], r["tau"]), [])
+        cell.append(None if r["diverged"] else r["fault_rmse"])
+    powers = sorted({p for p, _t in cells})
+    taus = sorted({t for _p, t in cells})
     width = 24
     head = "noise power \\ tau".ljust(18) + "".join(f"{t:<{width}g}" for t in taus)
     lines = [head]
     for p in powers:
-        cells = []
+        text = []
         for t in taus:
-            sel = [r for r in rows if r["noise_power"] == p and r["tau"] == t]
-            if any(r["diverged"] or r["fault_rmse"] is None for r in sel):
-                cells.append("diverged".ljust(width))
+            sel = cells.get((p, t), [])
+            if any(v is None for v in sel):
+                text.append("diverged".ljust(width))
                 continue
-            mean = np.mean([r["fault_rmse"] for r in sel], axis=0)
-            cells.append(("[" + ", ".join(f"{v:.3g}" for v in mean) + "]").ljust(width))
-        lines.append(f"{p:<18g}" + "".join(cells))
+            mean = np.mean(sel, axis=0)
+            text.append(("[" + ", ".join(f"{v:.3g}" for v in mean) + "]").ljust(width))
+        lines.append(f"{p:<18g}" + "".join(text))
     return "\n".join(lines)
 
 
@@ -148,7 +159,7 @@ def monte_carlo(
     # a few tasks per worker, each at most MAX_CHUNK runs: a stored study loses at most one
     # task per worker when killed, and progress advances often
     chunk = max(1, min(math.ceil((runs - 1) / (4 * jobs)), MAX_CHUNK))
-    return parallel_map(run, items, jobs=jobs, progress=progress, chunk=chunk, **_stored(store))
+    return _map_runs(run, items, jobs=jobs, progress=progress, chunk=chunk, store=store)
 
 
 def mc_setup(probe: CaseSetup, seed: int, offset: Sequence[float], params: dict[str, float]):
@@ -173,21 +184,20 @@ def _mc_run(item, *, probe: CaseSetup, case: str, batch: Batch) -> dict[str, Any
     return run_setup(setup, case=case, extra=extra, batch=batch)[1]
 
 
-def mc_statistics(rows: list[dict[str, Any]]) -> dict[str, Any]:
+def mc_statistics(rows: Iterable[dict[str, Any]]) -> dict[str, Any]:
     """Mean, standard deviation and 5/50/95 % quantiles of the fault RMSE per channel over the
-    runs that did not diverge; how many diverged."""
-    ok = [
-        r
-        for r in rows
-        if not r["diverged"] and r["fault_rmse"] is not None and None not in r["fault_rmse"]
-    ]
-    out: dict[str, Any] = {
-        "runs": len(rows),
-        "diverged": sum(r["diverged"] for r in rows),
-        "evaluated": len(ok),
-    }
+    runs that did not diverge; how many diverged. ``rows`` is read once (a study's store
+    streams through; only the fault RMSEs are kept)."""
+    runs = diverged = 0
+    ok = []
+    for r in rows:
+        runs += 1
+        diverged += bool(r["diverged"])
+        if not r["diverged"] and r["fault_rmse"] is not None and None not in r["fault_rmse"]:
+            ok.append(r["fault_rmse"])
+    out: dict[str, Any] = {"runs": runs, "diverged": diverged, "evaluated": len(ok)}
     if ok:
-        f = np.array([r["fault_rmse"] for r in ok])
+        f = np.array(ok)
         out.update(
             {
                 "fault_rmse_mean": f.mean(axis=0).tolist(),

@@ -2,10 +2,11 @@
 
 A study (``montecarlo``, ``sweep``) with an output folder keeps ``OUT/runs.sqlite``: a table
 of the finished runs (their index in the study, seed, parameters and metrics, each row with
-the hash of the study's setup) that grows by one transaction per finished task. SQLite's
-journal keeps the file consistent whatever moment the process is killed at. ``--resume``
-opens the store, checks that it holds the same study (same setup hash) and skips the runs it
-holds; the final table is assembled from the stored rows in the study's order, so a resumed
+the hash of the study's setup) that grows by one transaction per finished task (a few runs).
+SQLite's journal keeps the file consistent whatever moment the process is killed at.
+``--resume`` opens the store, checks that it holds the same study (same setup hash) and skips
+the runs it holds; the final table is read from the stored rows in the study's order, as it
+is written (the parent holds no rows: its memory stays flat as the runs grow), so a resumed
 study writes the same table as an uninterrupted one.
 
 Rows are JSON text: Python's ``float`` ``repr`` round-trips exactly, so a row read back is the
@@ -17,7 +18,7 @@ from __future__ import annotations
 import hashlib
 import json
 import sqlite3
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -80,28 +81,54 @@ class StudyStore:
                 raise OutputError(f"{self.path}: cannot use the study's store ({exc})") from None
         return self.db
 
-    def done(self) -> dict[int, dict[str, Any]]:
-        """The stored runs: index in the study -> metrics row."""
+    def done(self) -> set[int]:
+        """The indices (in the study) of the stored runs."""
         if self.db is None:
-            return {}
-        rows = self.db.execute("SELECT idx, metrics FROM runs ORDER BY idx")
-        return {int(i): json.loads(m) for i, m in rows}
+            return set()
+        return {int(i) for (i,) in self.db.execute("SELECT idx FROM runs")}
 
-    def put(self, index: int, row: Mapping[str, Any]) -> None:
-        """Store the finished run ``index`` (its seed and parameters are read from ``row``)."""
-        params = {k: row[k] for k in ("x0_offset", "params", "noise_power", "tau") if k in row}
+    def put(self, indices: Sequence[int], rows: Sequence[Mapping[str, Any]]) -> None:
+        """Store the finished runs ``indices`` (their seeds and parameters are read from
+        ``rows``), in one transaction."""
         db = self._open()
-        db.execute(
-            "INSERT OR REPLACE INTO runs VALUES (?, ?, ?, ?, ?)",
-            (
-                int(index),
-                row.get("seed"),
-                json.dumps(params, sort_keys=True),
-                json.dumps(row, allow_nan=True, default=_plain),
-                self.hash,
-            ),
+        with db:  # one transaction: committed whole, or rolled back
+            db.executemany(
+                "INSERT OR REPLACE INTO runs VALUES (?, ?, ?, ?, ?)",
+                [self._record(i, row) for i, row in zip(indices, rows, strict=True)],
+            )
+
+    def _record(self, index: int, row: Mapping[str, Any]) -> tuple:
+        params = {k: row[k] for k in ("x0_offset", "params", "noise_power", "tau") if k in row}
+        return (
+            int(index),
+            row.get("seed"),
+            json.dumps(params, sort_keys=True),
+            json.dumps(row, allow_nan=True, default=_plain),
+            self.hash,
         )
-        db.commit()
+
+    def __len__(self) -> int:
+        if self.db is None:
+            return 0
+        return self.db.execute("SELECT count(*) FROM runs").fetchone()[0]
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        """The stored rows in the study's order, read as they are consumed (the table of a
+        study of any size streams through a constant memory)."""
+        if self.db is None:
+            return
+        for (m,) in self.db.execute("SELECT metrics FROM runs ORDER BY idx"):
+            yield json.loads(m)
+
+    def __getitem__(self, index: int) -> dict[str, Any]:
+        """The stored row of the run ``index`` in the study (IndexError if not stored)."""
+        found = None
+        if self.db is not None:
+            found = self.db.execute("SELECT metrics FROM runs WHERE idx = ?", (int(index),))
+            found = found.fetchone()
+        if found is None:
+            raise IndexError(f"run {index} is not in {self.path}")
+        return json.loads(found[0])
 
     def close(self) -> None:
         if self.db is not None:

@@ -29,22 +29,44 @@ def recording(out: Path | None, setup: dict):
 
 
 def store(args: argparse.Namespace, out: Path | None, setup: dict):
-    """The store of a study's finished runs, ``OUT/runs.sqlite`` (``--resume``: kept)."""
+    """The store of a study's finished runs, ``OUT/runs.sqlite`` (``--resume``: kept); without
+    ``--out`` a store in a temporary folder, removed at the end (the rows of a study of any
+    size stream through it instead of being held in memory)."""
+    from tsfault.study_store import StudyStore
+
     if out is None:
         if args.resume:
             raise UsageError("--resume needs --out: the folder of the study to continue")
-        return contextlib.nullcontext(None)
-    from tsfault.study_store import StudyStore
-
+        return _scratch_store({**setup, "tsfault": __version__})
     return StudyStore(out, {**setup, "tsfault": __version__}, resume=args.resume)
 
 
-def diverged_status(rows: list[dict], what: str) -> int:
-    """:data:`DIVERGED` (and a line on stderr) if any of ``rows`` diverged, else 0."""
-    bad = [r for r in rows if r.get("diverged")]
+@contextlib.contextmanager
+def _scratch_store(setup: dict):
+    import tempfile
+
+    from tsfault.study_store import StudyStore
+
+    with tempfile.TemporaryDirectory(prefix="tsfault-study-") as tmp:
+        with StudyStore(tmp, setup, resume=False) as runs:
+            yield runs
+
+
+def diverged_status(rows, what: str) -> int:
+    """:data:`DIVERGED` (and a line on stderr) if any of ``rows`` diverged, else 0. ``rows``
+    (a list, or a study's store) is read once."""
+    total = bad = 0
+    for r in rows:
+        total += 1
+        bad += bool(r.get("diverged"))
+    return diverged_count_status(bad, total, what)
+
+
+def diverged_count_status(bad: int, total: int, what: str) -> int:
+    """:func:`diverged_status` of ``bad`` diverged out of ``total``."""
     if not bad:
         return 0
-    head = "the run diverged" if len(rows) == 1 else f"{len(bad)} of {len(rows)} {what} diverged"
+    head = "the run diverged" if total == 1 else f"{bad} of {total} {what} diverged"
     print(f"tsfault: {head} (exit status {DIVERGED})", file=sys.stderr)
     return DIVERGED
 

@@ -6,7 +6,15 @@ import argparse
 
 from tsfault.cli.argtypes import float_list, name_value, nonnegative_float, positive_int, seed
 from tsfault.cli.options import TARGET_HELP, add_jobs, add_resume
-from tsfault.cli.output import diverged_status, fmt, out_dir, progress, recording, store
+from tsfault.cli.output import (
+    diverged_count_status,
+    diverged_status,
+    fmt,
+    out_dir,
+    progress,
+    recording,
+    store,
+)
 
 EXAMPLES = {
     "sweep": ("tsfault sweep ex2-s2 --noise-power 0,1e-5,1e-3 --tau 0.001,0.005,0.02 --seeds 3",),
@@ -65,7 +73,7 @@ def register(sub) -> None:
 
 
 def sweep(args: argparse.Namespace) -> int:
-    from tsfault.io import write_json
+    from tsfault.io import write_json_rows
     from tsfault.studies import grid_table, noise_tau_grid
 
     out = out_dir(args.out)
@@ -82,17 +90,18 @@ def sweep(args: argparse.Namespace) -> int:
             store=runs,
         )
         if out is not None:
-            written.append(write_json(rows, out / "sweep.json"))
-    lo, hi = rows[0]["eval_window"]
+            written.append(write_json_rows(rows, out / "sweep.json"))
+        lo, hi = rows[0]["eval_window"]
+        table, status = grid_table(rows), diverged_status(rows, "runs")
     print(f"case {args.case}: fault RMSE on [{lo:g}, {hi:g}] s (mean over {args.seeds} seed(s))")
-    print(grid_table(rows))
+    print(table)
     if out is not None:
         print(f"wrote {out / 'sweep.json'}")
-    return diverged_status(rows, "runs")
+    return status
 
 
 def montecarlo(args: argparse.Namespace) -> int:
-    from tsfault.io import write_json
+    from tsfault.io import write_json_rows
     from tsfault.studies import mc_statistics, monte_carlo
 
     out = out_dir(args.out)
@@ -111,14 +120,14 @@ def montecarlo(args: argparse.Namespace) -> int:
             progress=progress("montecarlo", "runs"),
             store=runs,
         )
-        st = mc_statistics(rows)
+        st = mc_statistics(rows)  # the rows stream from the store: memory stays flat
         if out is not None:
-            table = {"statistics": st, "runs": rows}
-            written.append(write_json(table, out / "montecarlo.json"))
+            path = out / "montecarlo.json"
+            written.append(write_json_rows(rows, path, head={"statistics": st}))
     print(f"case {args.case}: {st['runs']} runs, {st['diverged']} diverged")
     if st["evaluated"]:
         for key in ("mean", "std", "p5", "p50", "p95"):
             print(f"  fault rmse {key:<4} {fmt(st.get('fault_rmse_' + key))}")
     if out is not None:
         print(f"wrote {out / 'montecarlo.json'} (the runs: {out / 'runs.sqlite'})")
-    return diverged_status(rows, "runs")
+    return diverged_count_status(st["diverged"], st["runs"], "runs")
