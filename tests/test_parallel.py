@@ -178,3 +178,29 @@ def test_reproduce_killed_midway_leaves_whole_files_and_resumes(tmp_path):
     assert main(["reproduce", "--jobs", "1", "--out", str(whole), *args]) == 0
     assert _summary(out / "summary.json") == _summary(whole / "summary.json")
     read_manifest(out)  # finished now
+
+
+def test_a_worker_reuses_freed_arrays_instead_of_faulting_fresh_pages():
+    code = textwrap.dedent(
+        """
+        import resource, sys
+        import numpy as np
+        from tsfault.parallel import reuse_freed_memory
+        if sys.argv[1] == "reuse":
+            assert reuse_freed_memory()
+        def run():  # a run's records and their copies (20 MB), allocated and freed
+            return [np.full((100_001, k), np.nan) for k in (5, 4, 2, 2, 1, 1, 1, 1, 4)]
+        run()
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        for _ in range(20):
+            run()
+        print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+        """
+    )
+    faults = {
+        how: int(subprocess.run([sys.executable, "-c", code, how], capture_output=True,
+                                text=True, check=True).stdout)
+        for how in ("reuse", "default")
+    }  # fmt: skip
+    assert faults["default"] > 20 * 2000  # most of the 20 MB in fresh pages each time
+    assert faults["reuse"] < 100

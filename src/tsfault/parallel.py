@@ -26,14 +26,22 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
 from typing import Any
 
-from tsfault.errors import InvalidValueError
+from tsfault.errors import InvalidValueError, UsageError
 
 #: Seconds between two looks of a worker's watchdog at its parent.
 WATCH_INTERVAL = 0.25
 
 _PR_SET_PDEATHSIG = 1
+
+#: glibc ``mallopt`` parameters (malloc.h) and the values a study's worker sets.
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+#: Arrays up to this size come from the heap, not from a fresh ``mmap`` (glibc's largest).
+MMAP_THRESHOLD = 32 * 2**20
+#: Free memory at the heap's top is kept up to this size instead of being returned at once.
+TRIM_THRESHOLD = 512 * 2**20
 
 
 def parallel_map(
@@ -46,6 +54,7 @@ def parallel_map(
     done: Mapping[int, Any] | None = None,
     on_result: Callable[[Sequence[int], Sequence], None] | None = None,
     keep: bool = True,
+    backend: Backend | None = None,
 ) -> list | None:
     """``[fn(item) for item in items]``, in order, with ``jobs`` forked worker processes.
 
@@ -58,7 +67,8 @@ def parallel_map(
     are not kept (a stored study reads them back from its store; memory stays flat) and
     ``None`` is returned. ``progress`` wraps an iterable (a progress bar): it is advanced once
     per finished item (the ``done`` ones first) and exhausted at the end, so a bar reaches N/N
-    and closes.
+    and closes. ``backend``: where the tasks run (:class:`Backend`; default the forked
+    workers of this machine).
     """
     items = list(items)
     done = done if done is not None else {}
@@ -69,7 +79,8 @@ def parallel_map(
     ticks = iter(progress(range(len(items)))) if progress else iter(())
     for _ in done:
         next(ticks, None)
-    for indices, values in parallel_tasks(fn, items, jobs=jobs, chunk=chunk, skip=done):
+    tasks = parallel_tasks(fn, items, jobs=jobs, chunk=chunk, skip=done, backend=backend)
+    for indices, values in tasks:
         if results is not None:
             for i, value in zip(indices, values, strict=True):
                 results[i] = value
@@ -89,10 +100,13 @@ def parallel_tasks(
     jobs: int = 1,
     chunk: int = 1,
     skip: Iterable[int] = (),
+    backend: Backend | None = None,
 ) -> Iterator[tuple[tuple[int, ...], list]]:
     """``(indices, [fn(items[i]) for i in indices])`` for each finished task, in the order the
     tasks finish; the items whose index is in ``skip`` are not computed. See
-    :func:`parallel_map` for ``jobs`` and ``chunk``."""
+    :func:`parallel_map` for ``jobs``, ``chunk`` and ``backend``; on a Dask backend every
+    task runs on the cluster (``fn`` and the items are pickled: see
+    :mod:`tsfault.dask_backend`)."""
     if not (isinstance(jobs, int) and jobs >= 1):
         raise InvalidValueError(f"jobs = {jobs!r}; expected an integer >= 1")
     if not (isinstance(chunk, int) and chunk >= 1):
@@ -101,6 +115,12 @@ def parallel_tasks(
     skip = set(skip)
     todo = [i for i in range(len(items)) if i not in skip]
     if not todo:
+        return
+    if backend is not None and backend.kind != "local":
+        from tsfault.dask_backend import dask_tasks
+
+        spans = [tuple(todo[k : k + chunk]) for k in range(0, len(todo), chunk)]
+        yield from dask_tasks(fn, items, spans, scheduler=backend.scheduler, workers=jobs)
         return
     yield (todo[0],), [fn(items[todo[0]])]
     rest = todo[1:]
@@ -121,6 +141,35 @@ def parallel_tasks(
             yield span, [fn(items[i]) for i in span]
 
 
+#: The backends of :class:`Backend`.
+BACKENDS = ("local", "dask", "dask-local")
+
+
+@dataclass(frozen=True)
+class Backend:
+    """Where a study's tasks run: ``"local"``, forked worker processes of this machine;
+    ``"dask-local"``, a Dask ``LocalCluster`` of ``jobs`` worker processes started for the
+    study; ``"dask"``, the Dask cluster whose scheduler is at ``scheduler``
+    (``tcp://host:8786``). The results are the same on every backend."""
+
+    kind: str = "local"
+    scheduler: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in BACKENDS:
+            raise UsageError(f"backend {self.kind!r}; expected one of {', '.join(BACKENDS)}")
+        if self.kind == "dask" and not self.scheduler:
+            raise UsageError(
+                "--backend dask needs --scheduler ADDRESS (the Dask scheduler, e.g. "
+                "tcp://host:8786); --backend dask-local starts a cluster on this machine"
+            )
+        if self.kind != "dask" and self.scheduler:
+            raise UsageError(
+                f"--scheduler is for --backend dask (the backend is {self.kind}); give "
+                "--backend dask --scheduler ADDRESS"
+            )
+
+
 #: In a worker: the ``(fn, items)`` of its pool, set once by the pool's initializer.
 _TASK: tuple[Callable, list] | None = None
 
@@ -129,6 +178,24 @@ def _start_worker(parent: int, fn: Callable, items: list) -> None:
     global _TASK
     _TASK = (fn, items)
     die_with_parent(parent)
+    reuse_freed_memory()
+
+
+def reuse_freed_memory() -> bool:
+    """Make this process's ``malloc`` (glibc) reuse freed arrays instead of returning them to
+    the system and faulting fresh pages in for the next run's: a run of 1e5 steps allocates
+    about 20 MB of records, which glibc would otherwise ``mmap`` and ``munmap`` each time
+    (about 2500 page faults and 4-5 ms of system time per run of Example 1). The process
+    keeps the memory of its largest run (its peak memory is unchanged); the numbers do not
+    change. Returns whether the settings took effect (False off glibc)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        ok = libc.mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD)
+        return bool(ok and libc.mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD))
+    except (OSError, AttributeError, TypeError):
+        return False
 
 
 def _run_span(span: Sequence[int]) -> list:

@@ -15,6 +15,7 @@ from tsfault.cli.output import (
     recording,
     store,
 )
+from tsfault.parallel import reuse_freed_memory
 
 EXAMPLES = {
     "sweep": ("tsfault sweep ex2-s2 --noise-power 0,1e-5,1e-3 --tau 0.001,0.005,0.02 --seeds 3",),
@@ -76,6 +77,7 @@ def sweep(args: argparse.Namespace) -> int:
     from tsfault.io import write_json_rows
     from tsfault.studies import grid_table, noise_tau_grid
 
+    reuse_freed_memory()  # the first run, or all with --jobs 1, run in this process
     out = out_dir(args.out)
     setup = {"command": "sweep", "case": args.case, "noise_power": args.noise_power}
     setup |= {"tau": args.tau, "seeds": args.seeds}
@@ -104,6 +106,7 @@ def montecarlo(args: argparse.Namespace) -> int:
     from tsfault.io import write_json_rows
     from tsfault.studies import mc_statistics, monte_carlo
 
+    reuse_freed_memory()  # the first run, or all with --jobs 1, run in this process
     out = out_dir(args.out)
     spread = dict(args.param_spread or [])
     setup = {"command": "montecarlo", "case": args.case, "runs": args.runs, "seed": args.seed}
