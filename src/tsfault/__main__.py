@@ -2,4 +2,5 @@
 
 from tsfault.cli import entry
 
-entry()
+if __name__ == "__main__":  # not again in a spawned process (a Dask worker) importing it
+    entry()

@@ -17,7 +17,7 @@ import numpy as np
 
 from tsfault.cases import CaseSetup
 from tsfault.errors import InvalidValueError
-from tsfault.parallel import parallel_map
+from tsfault.parallel import Backend, parallel_map
 from tsfault.resolve import resolve
 from tsfault.runner import run_setup
 from tsfault.sim.batch import Batch
@@ -36,25 +36,27 @@ def noise_tau_grid(
     jobs: int = 1,
     progress=None,
     store: StudyStore | None = None,
+    backend: Backend | None = None,
 ) -> list[dict[str, Any]]:
     """Run ``case`` (a built-in case or a TOML file) for every (noise power, τ, seed), in
     ``jobs`` processes; one metrics dict per run, in that order (the same for any ``jobs``).
     ``store``: where each finished run is kept as it finishes, and the runs it holds already
     are not run again (``--resume``); the rows are then not kept in memory, and the store is
-    returned (it reads them back in order as they are consumed)."""
+    returned (it reads them back in order as they are consumed). ``backend``: where the runs
+    execute (:class:`~tsfault.parallel.Backend`)."""
     target = resolve(case)
     items = [(p, t, s) for p in noise_powers for t in taus for s in seeds]
     run = functools.partial(_grid_run, target=target)
-    return _map_runs(run, items, jobs=jobs, progress=progress, store=store)
+    return _map_runs(run, items, jobs=jobs, progress=progress, store=store, backend=backend)
 
 
-def _map_runs(run, items, *, jobs, progress, chunk=1, store: StudyStore | None):
+def _map_runs(run, items, *, jobs, progress, chunk=1, store: StudyStore | None, backend):
     """:func:`parallel_map` of ``run`` over ``items``: the rows in order, or with a ``store``
     the store they went into (the rows it holds already are not run again)."""
+    kw = {"jobs": jobs, "progress": progress, "chunk": chunk, "backend": backend}
     if store is None:
-        return parallel_map(run, items, jobs=jobs, progress=progress, chunk=chunk)
-    parallel_map(run, items, jobs=jobs, progress=progress, chunk=chunk, done=store.done(),
-                 on_result=store.put, keep=False)  # fmt: skip
+        return parallel_map(run, items, **kw)
+    parallel_map(run, items, done=store.done(), on_result=store.put, keep=False, **kw)
     return store
 
 
@@ -100,6 +102,7 @@ def monte_carlo(
     jobs: int = 1,
     progress=None,
     store: StudyStore | None = None,
+    backend: Backend | None = None,
 ) -> list[dict[str, Any]]:
     """``runs`` independent runs of ``case``: a fresh noise realisation each (noise power
     ``noise_power``, or the case's own noise) and, with ``x0_spread > 0``, an initial state
@@ -109,7 +112,10 @@ def monte_carlo(
     study). One metrics dict per run, in order; every run's seed, offset and parameters are
     recorded, so any run can be repeated alone. ``store``: where each finished run is kept as
     it finishes; the runs it holds already are not run again (``--resume``), and the rows are
-    the same as those of an uninterrupted study.
+    the same as those of an uninterrupted study; they are then not kept in memory, and the
+    store is returned (it reads them back in order). ``backend``
+    (:class:`~tsfault.parallel.Backend`): where the runs execute (default: ``jobs`` forked
+    processes); the rows are the same on every backend.
     """
     if not (isinstance(runs, int) and runs >= 1):
         raise InvalidValueError(f"runs = {runs!r}; expected an integer >= 1")
@@ -133,8 +139,23 @@ def monte_carlo(
             f"case {case!r} is noise-free and nothing is drawn: every run would be identical; "
             "give a noise power, an initial-state spread or a parameter spread"
         )
+    items = _mc_items(probe, runs=runs, seed=seed, x0_spread=x0_spread, spread=spread)
+    # one kernel for the study: specialised and loaded here, inherited by the forked workers
+    # (a Dask worker builds its own once); a run only builds its arrays (x0, noise, parameters)
+    run = McRun(probe, target.name, study_batch(probe))
+    # a few tasks per worker, each at most MAX_CHUNK runs: a stored study loses at most one
+    # task per worker when killed, and progress advances often
+    chunk = max(1, min(math.ceil((runs - 1) / (4 * jobs)), MAX_CHUNK))
+    return _map_runs(
+        run, items, jobs=jobs, progress=progress, chunk=chunk, store=store, backend=backend
+    )
+
+
+def _mc_items(probe: CaseSetup, *, runs: int, seed: int, x0_spread: float, spread: dict):
+    """Each run's ``(noise seed, x0 offset, plant parameters)``, drawn from ``seed``."""
     rng = np.random.default_rng(seed)
     n = probe.plant.n_states
+    nominal = probe.plant.params
     seeds = rng.integers(0, 2**31 - 1, size=runs)
     offsets = (
         rng.uniform(-x0_spread, x0_spread, size=(runs, n)) if x0_spread else np.zeros((runs, n))
@@ -143,23 +164,41 @@ def monte_carlo(
         {k: float(nominal[k] * (1 + rng.uniform(-r, r))) for k, r in sorted(spread.items())}
         for _ in range(runs)
     ]
-    items = [
+    return [
         (int(s), tuple(float(v) for v in o), d)
         for s, o, d in zip(seeds, offsets, draws, strict=True)
     ]
-    # one kernel for the study: specialised and loaded here, inherited by the forked workers;
-    # a run only builds its arrays (x0, noise tables, plant parameters)
+
+
+def study_batch(probe: CaseSetup) -> Batch:
+    """The :class:`~tsfault.sim.batch.Batch` of a study's ``probe``, its kernel loaded."""
     batch = Batch(
         probe.plant, probe.scenario, estimator=probe.estimator, controller=probe.controller,
         xhat0=probe.xhat0,
     )  # fmt: skip
     if probe.scenario.method != "radau":
         batch.warm()
-    run = functools.partial(_mc_run, probe=probe, case=target.name, batch=batch)
-    # a few tasks per worker, each at most MAX_CHUNK runs: a stored study loses at most one
-    # task per worker when killed, and progress advances often
-    chunk = max(1, min(math.ceil((runs - 1) / (4 * jobs)), MAX_CHUNK))
-    return _map_runs(run, items, jobs=jobs, progress=progress, chunk=chunk, store=store)
+    return batch
+
+
+class McRun:
+    """One Monte Carlo run (an item of :func:`monte_carlo`) of ``probe`` through ``batch``.
+
+    Pickled (sent to a Dask worker), it leaves its batch behind: a copy builds its own on its
+    first call and keeps it for the worker's later runs (the kernel is loaded once per worker
+    process, from the worker's kernel cache).
+    """
+
+    def __init__(self, probe: CaseSetup, case: str, batch: Batch | None = None) -> None:
+        self.probe, self.case, self.batch = probe, case, batch
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"probe": self.probe, "case": self.case, "batch": None}
+
+    def __call__(self, item) -> dict[str, Any]:
+        if self.batch is None:
+            self.batch = study_batch(self.probe)
+        return _mc_run(item, probe=self.probe, case=self.case, batch=self.batch)
 
 
 def mc_setup(probe: CaseSetup, seed: int, offset: Sequence[float], params: dict[str, float]):

@@ -1,0 +1,94 @@
+"""Run a study's tasks on a Dask distributed cluster (the extra ``tsfault[dask]``).
+
+:func:`dask_tasks` is the Dask counterpart of the forked pool of :mod:`tsfault.parallel`: the
+same tasks (spans of consecutive items), the same results, yielded as each task finishes.
+The function is sent to the cluster once (``Client.scatter``): each worker holds one copy for
+all its tasks, so what the function builds lazily on its first call (a study's compiled
+kernel, see :class:`tsfault.studies.McRun`) is built once per worker, not once per task. The
+results depend only on the items (a run's seed, offset and parameters), never on which worker
+ran them, so a study gives the same table on any backend.
+
+``scheduler = None`` starts a :class:`dask.distributed.LocalCluster` of ``workers`` processes
+(one thread each) for the study and closes it at the end (``--backend dask-local``); an
+address (``tcp://host:8786``) connects to a running cluster, whose workers need the same
+tsfault (and numpy, numba) installed (``--backend dask --scheduler ADDRESS``; see the
+documentation's "Studies on a cluster").
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+from tsfault.errors import MissingDependencyError, UsageError
+
+#: What ``pip install`` needs for this backend.
+EXTRA = "tsfault[dask]"
+
+
+def _distributed():
+    try:
+        import dask.distributed as dd
+    except ImportError as exc:
+        raise MissingDependencyError(
+            f"the dask backend needs dask.distributed ({exc.name or exc} is not installed): "
+            f"pip install '{EXTRA}'"
+        ) from None
+    return dd
+
+
+@contextlib.contextmanager
+def dask_client(scheduler: str | None, workers: int) -> Iterator[Any]:
+    """A client of the cluster at ``scheduler``, or of a local cluster of ``workers``
+    processes started (and closed) here; UsageError if the scheduler cannot be reached."""
+    dd = _distributed()
+    if scheduler is None:
+        with (
+            dd.LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True,
+                dashboard_address=None,
+            ) as cluster,
+            dd.Client(cluster) as client,
+        ):  # fmt: skip
+            yield client
+        return
+    try:
+        client = dd.Client(scheduler, timeout="10s")
+    except (OSError, TimeoutError) as exc:
+        raise UsageError(
+            f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc}); start one "
+            "(dask scheduler) and its workers (dask worker ADDRESS), or use --backend dask-local"
+        ) from None
+    with client:
+        yield client
+
+
+def dask_tasks(
+    fn: Callable,
+    items: Sequence,
+    spans: Sequence[tuple[int, ...]],
+    *,
+    scheduler: str | None,
+    workers: int,
+) -> Iterator[tuple[tuple[int, ...], list]]:
+    """``(span, [fn(items[i]) for i in span])`` for each span, as the tasks finish on the
+    cluster (see the module docstring)."""
+    if not spans:
+        return
+    dd = _distributed()
+    with dask_client(scheduler, workers) as client:
+        remote_fn = client.scatter(fn, broadcast=True, hash=False)
+        futures = {
+            client.submit(_run_items, remote_fn, [items[i] for i in span], pure=False): span
+            for span in spans
+        }
+        for fut in dd.as_completed(futures):
+            yield futures.pop(fut), fut.result()
+
+
+def _run_items(fn: Callable, items: list) -> list:
+    from tsfault.parallel import reuse_freed_memory
+
+    reuse_freed_memory()  # as a forked worker does (cheap: two mallopt calls)
+    return [fn(item) for item in items]
