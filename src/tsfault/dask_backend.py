@@ -27,7 +27,8 @@ from tsfault.errors import MissingDependencyError, UsageError
 EXTRA = "tsfault[dask]"
 
 
-def _distributed():
+def require():
+    """``dask.distributed``, or MissingDependencyError naming the extra to install."""
     try:
         import dask.distributed as dd
     except ImportError as exc:
@@ -42,7 +43,7 @@ def _distributed():
 def dask_client(scheduler: str | None, workers: int) -> Iterator[Any]:
     """A client of the cluster at ``scheduler``, or of a local cluster of ``workers``
     processes started (and closed) here; UsageError if the scheduler cannot be reached."""
-    dd = _distributed()
+    dd = require()
     if scheduler is None:
         with (
             dd.LocalCluster(
@@ -76,7 +77,7 @@ def dask_tasks(
     cluster (see the module docstring)."""
     if not spans:
         return
-    dd = _distributed()
+    dd = require()
     with dask_client(scheduler, workers) as client:
         remote_fn = client.scatter(fn, broadcast=True, hash=False)
         futures = {

@@ -134,3 +134,33 @@ def add_jobs(parser: argparse.ArgumentParser) -> None:
         default=min(2, os.cpu_count() or 1),
         help="worker processes (default: min(2, CPUs))",
     )
+
+
+def add_backend(parser: argparse.ArgumentParser) -> None:
+    """``--backend`` and ``--scheduler``: where a study's runs execute."""
+    parser.add_argument(
+        "--backend",
+        choices=("local", "dask", "dask-local"),
+        default="local",
+        help="where the runs execute: local, --jobs processes of this machine (default); "
+        "dask-local, a Dask cluster of --jobs worker processes started here; dask, the Dask "
+        "cluster of --scheduler (extra tsfault[dask]; the same table on every backend)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="the Dask scheduler of --backend dask, e.g. tcp://host:8786 (docs: Studies on a "
+        "cluster)",
+    )
+
+
+def backend_of(args: argparse.Namespace):
+    """The :class:`tsfault.parallel.Backend` of ``--backend`` and ``--scheduler``."""
+    from tsfault.parallel import Backend
+
+    backend = Backend(args.backend, args.scheduler)
+    if backend.kind != "local":  # a missing extra is said before any work
+        from tsfault.dask_backend import require
+
+        require()
+    return backend

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from tsfault.cli.argtypes import float_list, name_value, nonnegative_float, positive_int, seed
-from tsfault.cli.options import TARGET_HELP, add_jobs, add_resume
+from tsfault.cli.options import TARGET_HELP, add_backend, add_jobs, add_resume, backend_of
 from tsfault.cli.output import (
     diverged_count_status,
     diverged_status,
@@ -22,6 +22,8 @@ EXAMPLES = {
     "montecarlo": (
         "tsfault montecarlo ex1-constant-s2-noise --runs 200 --x0-spread 0.05 --out out/mc",
         "tsfault montecarlo ex2-s2 --runs 100 --param-spread m2=0.1",
+        "tsfault montecarlo ex1-constant-s2-noise --runs 10000 --backend dask "
+        "--scheduler tcp://head:8786 --out out/mc10k",
     ),
 }
 
@@ -43,6 +45,7 @@ def register(sub) -> None:
     )
     w.add_argument("--seeds", type=positive_int, default=1, help="seeds per point (default 1)")
     add_jobs(w)
+    add_backend(w)
     w.add_argument("--out", help="folder for sweep.json (and runs.sqlite, the finished runs)")
     add_resume(w)
     w.set_defaults(fn=sweep)
@@ -68,6 +71,7 @@ def register(sub) -> None:
     )
     mc.add_argument("--seed", type=seed, default=0, help="seed of the draws (default 0)")
     add_jobs(mc)
+    add_backend(mc)
     mc.add_argument("--out", help="folder for montecarlo.json (and runs.sqlite, the finished runs)")
     add_resume(mc)
     mc.set_defaults(fn=montecarlo)
@@ -78,6 +82,7 @@ def sweep(args: argparse.Namespace) -> int:
     from tsfault.studies import grid_table, noise_tau_grid
 
     reuse_freed_memory()  # the first run, or all with --jobs 1, run in this process
+    backend = backend_of(args)
     out = out_dir(args.out)
     setup = {"command": "sweep", "case": args.case, "noise_power": args.noise_power}
     setup |= {"tau": args.tau, "seeds": args.seeds}
@@ -90,6 +95,7 @@ def sweep(args: argparse.Namespace) -> int:
             jobs=args.jobs,
             progress=progress("sweep", "runs"),
             store=runs,
+            backend=backend,
         )
         if out is not None:
             written.append(write_json_rows(rows, out / "sweep.json"))
@@ -107,6 +113,7 @@ def montecarlo(args: argparse.Namespace) -> int:
     from tsfault.studies import mc_statistics, monte_carlo
 
     reuse_freed_memory()  # the first run, or all with --jobs 1, run in this process
+    backend = backend_of(args)
     out = out_dir(args.out)
     spread = dict(args.param_spread or [])
     setup = {"command": "montecarlo", "case": args.case, "runs": args.runs, "seed": args.seed}
@@ -122,6 +129,7 @@ def montecarlo(args: argparse.Namespace) -> int:
             jobs=args.jobs,
             progress=progress("montecarlo", "runs"),
             store=runs,
+            backend=backend,
         )
         st = mc_statistics(rows)  # the rows stream from the store: memory stays flat
         if out is not None:
