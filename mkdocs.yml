@@ -38,6 +38,7 @@ nav:
       - Your own data: tutorials/own-data.md
       - Choosing an estimator: tutorials/choosing-an-estimator.md
       - Monte Carlo studies: tutorials/monte-carlo.md
+      - Studies on a cluster: tutorials/cluster.md
   - Estimators beyond the paper:
       - Overview: methods/README.md
       - PI observer: methods/pi.md

@@ -78,3 +78,14 @@ def test_backend_errors(monkeypatch, capsys):
     assert main([*MC, "--backend", "dask-local"]) == 1  # before any run
     err = capsys.readouterr().err
     assert "pip install 'tsfault[dask]'" in err and "montecarlo:" not in err
+
+
+def test_a_worker_with_another_tsfault_is_refused():
+    from tsfault.dask_backend import check_versions, versions
+
+    here = versions()
+    check_versions({"tcp://a:1": here, "tcp://b:2": dict(here)})  # the same: accepted
+    with pytest.raises(UsageError, match=r"tcp://b:2 has tsfault 0\.0\.1 \(here "):
+        check_versions({"tcp://a:1": here, "tcp://b:2": {**here, "tsfault": "0.0.1"}})
+    with pytest.raises(UsageError, match="no worker"):
+        check_versions({})

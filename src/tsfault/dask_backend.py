@@ -79,6 +79,7 @@ def dask_tasks(
         return
     dd = require()
     with dask_client(scheduler, workers) as client:
+        check_versions(client.run(versions))
         remote_fn = client.scatter(fn, broadcast=True, hash=False)
         futures = {
             client.submit(_run_items, remote_fn, [items[i] for i in span], pure=False): span
@@ -86,6 +87,34 @@ def dask_tasks(
         }
         for fut in dd.as_completed(futures):
             yield futures.pop(fut), fut.result()
+
+
+#: The packages whose versions a worker must share with this process (the numbers depend on
+#: them: the generated kernels, numpy's random streams, numba's compiled code).
+SHARED = ("tsfault", "numpy", "numba")
+
+
+def versions() -> dict[str, str]:
+    """The versions of :data:`SHARED` in this process."""
+    import importlib.metadata as md
+
+    return {name: md.version(name) for name in SHARED}
+
+
+def check_versions(found: dict[str, dict[str, str]]) -> None:
+    """UsageError if a worker (``found``: worker address -> :func:`versions`) has another
+    version of a package of :data:`SHARED` than this process, or none connected."""
+    if not found:
+        raise UsageError("the Dask cluster has no worker: start one (dask worker ADDRESS)")
+    here = versions()
+    for worker, theirs in sorted(found.items()):
+        diff = [f"{k} {theirs.get(k)} (here {v})" for k, v in here.items() if theirs.get(k) != v]
+        if diff:
+            raise UsageError(
+                f"Dask worker {worker} has {', '.join(diff)}: install the same versions on "
+                "every worker (pip install tsfault==VERSION on each), so that the study "
+                "gives the same numbers as here"
+            )
 
 
 def _run_items(fn: Callable, items: list) -> list:
