@@ -207,3 +207,33 @@ def test_settling_time_against_a_hand_computation():
     big = np.column_stack([mu, 10 * mu])
     hat = big + np.column_stack([0 * err, np.where(t == 9.0, 5.0, 0.0)])
     assert bench.settling_time(t, big, hat) == 0.0
+
+
+def test_resume_skips_the_stored_tasks_and_gives_the_same_leaderboard(jobs1, tmp_path):
+    import shutil
+    import sqlite3
+
+    out = tmp_path / "resumed"
+    shutil.copytree(jobs1, out)
+    with sqlite3.connect(out / "runs.sqlite") as db:
+        kept = db.execute("SELECT idx, metrics FROM runs ORDER BY idx").fetchall()
+        assert len(kept) == 4  # (ex2, ex1) plants x (s1, s2): one task each
+        db.execute("DELETE FROM runs WHERE idx = 1")
+    (out / "leaderboard.csv").unlink()
+    assert main([*ARGS, "--jobs", "1", "--out", str(out), "--resume"]) == 0
+    with sqlite3.connect(out / "runs.sqlite") as db:
+        again = db.execute("SELECT idx, metrics FROM runs ORDER BY idx").fetchall()
+    # the stored tasks were not run again: their rows keep their timings, to the last bit
+    assert [r for r in again if r[0] != 1] == [r for r in kept if r[0] != 1]
+    assert len(again) == 4
+
+    def strip(path):
+        rows = _csv_rows(path)
+        for r in rows:
+            for c in bench.TIMING_COLUMNS:
+                r.pop(c)
+        return rows
+
+    assert strip(out / "leaderboard.csv") == strip(jobs1 / "leaderboard.csv")
+    for png in (jobs1 / "figures").glob("*.png"):  # the figures from the stored traces
+        assert (out / "figures" / png.name).read_bytes() == png.read_bytes()

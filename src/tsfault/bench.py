@@ -462,13 +462,16 @@ def run_bench(
     t_final: float | None = None,
     progress: Callable[[Iterable], Iterable] | None = None,
     detection=None,
+    store=None,
 ) -> BenchResult:
     """Run the bench (see the module docstring): ``cases`` (default :data:`DEFAULT_CASES`)
     × ``noise_powers`` (default: each case noise-free and with its own noise) × ``kinds``
     (default every registered kind) × ``seeds`` noise realisations, in ``jobs`` processes.
     ``detection`` (:class:`~tsfault.detection.study.DetectionSettings`) fills the detection
     columns: per cell, ``abs`` thresholds calibrated on fault-free runs for its rate, the rate
-    they give on fresh runs, and per row the delay, missed detections and isolation."""
+    they give on fresh runs, and per row the delay, missed detections and isolation.
+    ``store`` (:class:`~tsfault.study_store.StudyStore`): where each finished task is kept;
+    the tasks it holds are not run again (``--resume``: :mod:`tsfault.bench_resume`)."""
     t0 = time.perf_counter()
     if not (isinstance(seeds, int) and seeds >= 1):
         raise InvalidValueError(f"seeds = {seeds!r}; expected an integer >= 1")
@@ -490,7 +493,12 @@ def run_bench(
                              detection=detection)  # fmt: skip
     from tsfault.parallel import parallel_map
 
-    out = parallel_map(task, items, jobs=jobs, progress=progress)
+    resume = {}
+    if store is not None:
+        from tsfault.bench_resume import stored, storing
+
+        resume = {"done": stored(store), "on_result": storing(store)}
+    out = parallel_map(task, items, jobs=jobs, progress=progress, **resume)
     rows = [r for rs, _t in out for r in rs]
     order = {(c.name, p): (i, j) for i, c in enumerate(built) for j, p in enumerate(powers[i])}
     rank = {k: i for i, k in enumerate(kinds)}

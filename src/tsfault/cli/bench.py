@@ -6,8 +6,8 @@ import argparse
 import textwrap
 
 from tsfault.cli.argtypes import float_list, positive_float, positive_int
-from tsfault.cli.options import add_jobs
-from tsfault.cli.output import diverged_status, fmt, out_dir, progress, recording
+from tsfault.cli.options import add_jobs, add_resume
+from tsfault.cli.output import diverged_status, fmt, out_dir, progress, recording, store
 
 EXAMPLES = {
     "bench": (
@@ -62,8 +62,11 @@ def register(sub) -> None:
         help="fault-free calibration runs per cell, and as many fresh ones for the rate (200)",
     )  # fmt: skip
     b.add_argument(
-        "--out", required=True, help="folder for leaderboard.csv, .json, .html and figures/"
-    )
+        "--out", required=True,
+        help="folder for leaderboard.csv, .json, .html and figures/ (and runs.sqlite, the "
+        "finished tasks)",
+    )  # fmt: skip
+    add_resume(b)
     b.set_defaults(fn=run)
 
 
@@ -80,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     setup = {"command": "bench", "cases": args.case, "estimators": args.estimator}
     setup |= {"noise_power": powers, "seeds": args.seeds, "t_final": args.t_final}
     setup |= {"false_alarm_rate": args.false_alarm_rate, "detection_runs": args.detection_runs}
-    with recording(out, setup) as written:
+    with store(args, out, setup) as tasks, recording(out, setup) as written:
         bench = run_bench(
             args.case,
             kinds=args.estimator,
@@ -90,6 +93,7 @@ def run(args: argparse.Namespace) -> int:
             t_final=args.t_final,
             progress=progress("bench", "tasks"),
             detection=detection,
+            store=tasks,
         )
         paths = write_leaderboard(bench, out)
         written += paths.values()
