@@ -4,6 +4,9 @@ A study (Monte Carlo, sweep, bench, reproduce) maps one function over its runs.
 :func:`parallel_map` forks the workers after the first item ran in this process, so the
 compiled kernel is loaded once and inherited; the function and the items reach the workers by
 the fork (they are never pickled and may hold compiled kernels), only results travel back.
+:func:`parallel_tasks` yields each task's results as it finishes (a study stores them and
+keeps none in memory); on a Dask :class:`Backend` the tasks run on a cluster instead
+(:mod:`tsfault.dask_backend`).
 
 A worker must not outlive its parent: a parent killed with SIGKILL cannot tell its pool to
 stop, and the workers would wait for tasks forever, or go on writing files. Each worker

@@ -37,7 +37,7 @@ def noise_tau_grid(
     progress=None,
     store: StudyStore | None = None,
     backend: Backend | None = None,
-) -> list[dict[str, Any]]:
+) -> list[dict[str, Any]] | StudyStore:
     """Run ``case`` (a built-in case or a TOML file) for every (noise power, τ, seed), in
     ``jobs`` processes; one metrics dict per run, in that order (the same for any ``jobs``).
     ``store``: where each finished run is kept as it finishes, and the runs it holds already
@@ -103,7 +103,7 @@ def monte_carlo(
     progress=None,
     store: StudyStore | None = None,
     backend: Backend | None = None,
-) -> list[dict[str, Any]]:
+) -> list[dict[str, Any]] | StudyStore:
     """``runs`` independent runs of ``case``: a fresh noise realisation each (noise power
     ``noise_power``, or the case's own noise) and, with ``x0_spread > 0``, an initial state
     drawn uniformly within ``± x0_spread`` of the case's ``x0``; with ``param_spread``
