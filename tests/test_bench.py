@@ -26,6 +26,15 @@ def _csv_rows(path):
         return list(csv.DictReader(fh))
 
 
+def strip(path):
+    """The rows of a leaderboard.csv without the timings."""
+    rows = _csv_rows(path)
+    for r in rows:
+        for c in bench.TIMING_COLUMNS:
+            r.pop(c)
+    return rows
+
+
 @pytest.fixture(scope="module")
 def jobs1(tmp_path_factory):
     out = tmp_path_factory.mktemp("bench1")
@@ -81,13 +90,6 @@ def test_a_not_applicable_estimator_is_a_row_with_its_reason(jobs1):
 
 def test_rows_do_not_depend_on_the_number_of_jobs(jobs1, tmp_path):
     assert main([*ARGS, "--jobs", "2", "--out", str(tmp_path)]) == 0
-
-    def strip(path):
-        rows = _csv_rows(path)
-        for r in rows:
-            for c in bench.TIMING_COLUMNS:
-                r.pop(c)
-        return rows
 
     assert strip(tmp_path / "leaderboard.csv") == strip(jobs1 / "leaderboard.csv")
 
@@ -226,13 +228,6 @@ def test_resume_skips_the_stored_tasks_and_gives_the_same_leaderboard(jobs1, tmp
     # the stored tasks were not run again: their rows keep their timings, to the last bit
     assert [r for r in again if r[0] != 1] == [r for r in kept if r[0] != 1]
     assert len(again) == 4
-
-    def strip(path):
-        rows = _csv_rows(path)
-        for r in rows:
-            for c in bench.TIMING_COLUMNS:
-                r.pop(c)
-        return rows
 
     assert strip(out / "leaderboard.csv") == strip(jobs1 / "leaderboard.csv")
     for png in (jobs1 / "figures").glob("*.png"):  # the figures from the stored traces

@@ -139,7 +139,7 @@ def monte_carlo(
             f"case {case!r} is noise-free and nothing is drawn: every run would be identical; "
             "give a noise power, an initial-state spread or a parameter spread"
         )
-    items = _mc_items(probe, runs=runs, seed=seed, x0_spread=x0_spread, spread=spread)
+    items = mc_items(probe, runs=runs, seed=seed, x0_spread=x0_spread, spread=spread)
     # one kernel for the study: specialised and loaded here, inherited by the forked workers
     # (a Dask worker builds its own once); a run only builds its arrays (x0, noise, parameters)
     run = McRun(probe, target.name, study_batch(probe))
@@ -151,7 +151,7 @@ def monte_carlo(
     )
 
 
-def _mc_items(probe: CaseSetup, *, runs: int, seed: int, x0_spread: float, spread: dict):
+def mc_items(probe: CaseSetup, *, runs: int, seed: int, x0_spread: float, spread: dict):
     """Each run's ``(noise seed, x0 offset, plant parameters)``, drawn from ``seed``."""
     rng = np.random.default_rng(seed)
     n = probe.plant.n_states
