@@ -204,3 +204,19 @@ def test_a_worker_reuses_freed_arrays_instead_of_faulting_fresh_pages():
     }  # fmt: skip
     assert faults["default"] > 20 * 2000  # most of the 20 MB in fresh pages each time
     assert faults["reuse"] < 100
+
+
+def test_a_stored_map_hands_over_whole_tasks_and_keeps_nothing():
+    seen: list[tuple[tuple[int, ...], list]] = []
+    items = list(range(11))
+
+    def store(idx, vals):
+        seen.append((tuple(idx), list(vals)))
+
+    out = parallel_map(
+        lambda x: x * x, items, jobs=2, chunk=3, done={4, 5}, keep=False, on_result=store
+    )
+    assert out is None
+    got = {i: v for idx, vals in seen for i, v in zip(idx, vals, strict=True)}
+    assert got == {i: i * i for i in items if i not in (4, 5)}  # each once, none of the done
+    assert sum(len(idx) for idx, _v in seen) == 9 and all(len(idx) <= 3 for idx, _v in seen)
