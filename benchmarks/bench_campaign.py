@@ -124,11 +124,18 @@ def main() -> None:
                 base = first.setdefault(name, m)
                 idle = m["cpu"] / args.jobs * 10000 / runs
                 verdict = "meets" if idle <= TARGET_S else "MISSES"
+                # the start-up (imports, the case's design) is a few seconds of CPU: a
+                # projection from fewer than 1000 runs would scale it up with the runs
+                projection = (
+                    f"; 10,000 runs on {args.jobs} idle cores ~ {idle:.0f} s, {verdict} "
+                    f"{TARGET_S:g} s"
+                    if runs >= 1000
+                    else ""
+                )
                 print(
                     f"  {name:>9} {runs:>6} runs: wall {m['wall']:7.1f} s "
                     f"({m['wall'] / runs * 1e3:5.1f} ms/run), CPU {m['cpu'] / runs * 1e3:5.1f} "
-                    f"ms/run (x{m['cpu'] / (runs * k):.2f} the bare loop; 10,000 runs on "
-                    f"{args.jobs} idle cores ~ {idle:.0f} s, {verdict} {TARGET_S:g} s), "
+                    f"ms/run (x{m['cpu'] / (runs * k):.2f} the bare loop{projection}), "
                     f"parent {m['parent_mib']:4.0f} MiB "
                     f"(x{m['parent_mib'] / base['parent_mib']:.2f}), worker "
                     f"{m['worker_mib']:4.0f} MiB (x{m['worker_mib'] / base['worker_mib']:.2f}), "
