@@ -7,7 +7,8 @@ SQLite's journal keeps the file consistent whatever moment the process is killed
 ``--resume`` opens the store, checks that it holds the same study (same setup hash) and skips
 the runs it holds; the final table is read from the stored rows in the study's order, as it
 is written (the parent holds no rows: its memory stays flat as the runs grow), so a resumed
-study writes the same table as an uninterrupted one.
+study writes the same table as an uninterrupted one. ``bench`` keeps one row per finished
+task the same way (:mod:`tsfault.bench_resume`).
 
 Rows are JSON text: Python's ``float`` ``repr`` round-trips exactly, so a row read back is the
 row that was computed, bit for bit.
