@@ -98,6 +98,25 @@ def test_three_terms_found_automatically_and_declared_by_hand():
     assert check_sector_model(hand, plant).max_error < 1e-12
 
 
+def test_a_product_of_declared_terms_is_recognised():
+    """A coefficient that is the product of two declared terms (x1^2 cos(x2)) becomes the
+    bilinear entry z1 z2, and the vertex model is still exact (multilinear in the terms)."""
+    plant = NonlinearPlant(
+        "msd-cos",
+        (x1, x2),
+        (u,),
+        (x2, -c1 * x1 - c2 * x1**3 * sp.cos(x2) - x2 + (1 + c3 * x2**3) * u),
+        (2 * x1 + x2,),
+        params={"c1": 0.01, "c2": 0.1, "c3": 0.13},
+        bounds=((-1.5, 1.5), (-1.5, 1.5)),
+    )
+    sm = sector_model(plant, [x1**2, sp.cos(x2), x2**3], names=["z1", "z2", "z3"])
+    z1, z2 = sp.symbols("z1 z2")
+    assert sp.simplify(sm.A_z[1, 0] - (-0.1 * z1 * z2 - 0.01)) == 0
+    assert sm.model.n_rules == 8
+    assert check_sector_model(sm, plant, samples=3000, seed=5).max_error < 1e-12
+
+
 def test_given_matrices_are_checked_not_trusted():
     plant = msd()
     z1, z2 = sp.symbols("z1 z2")
