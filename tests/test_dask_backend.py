@@ -62,6 +62,34 @@ def test_sweep_on_a_cluster_gives_the_local_rows(scheduler):
     assert a == b
 
 
+def test_bench_on_a_cluster_gives_the_local_leaderboard(tmp_path, scheduler):
+    import csv
+
+    def rows(folder):
+        with (folder / "leaderboard.csv").open(encoding="utf-8") as f:
+            out = list(csv.DictReader(f))
+        for row in out:
+            for key in [k for k in row if "time" in k]:
+                row.pop(key)
+        return out
+
+    argv = ["bench", "--case", "ex1-constant", "--estimator", "s2", "pi", "--t-final", "5"]
+    from dask.distributed import Client
+
+    def transitions():  # task state changes the scheduler has seen: the tasks did go there
+        with Client(scheduler) as client:
+            return client.run_on_scheduler(lambda dask_scheduler: dask_scheduler.transition_counter)
+
+    assert main([*argv, "--jobs", "2", "--out", str(tmp_path / "local")]) == 0
+    before = transitions()
+    assert main([*argv, "--backend", "dask", "--scheduler", scheduler,
+                 "--out", str(tmp_path / "dask")]) == 0  # fmt: skip
+    assert transitions() > before
+    local = rows(tmp_path / "local")
+    assert len(local) == 4  # two estimators, noise-free and with the case's noise
+    assert rows(tmp_path / "dask") == local
+
+
 def test_backend_errors(monkeypatch, capsys):
     with pytest.raises(UsageError, match="needs --scheduler"):
         Backend("dask")

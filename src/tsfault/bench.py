@@ -463,6 +463,7 @@ def run_bench(
     progress: Callable[[Iterable], Iterable] | None = None,
     detection=None,
     store=None,
+    backend=None,
 ) -> BenchResult:
     """Run the bench (see the module docstring): ``cases`` (default :data:`DEFAULT_CASES`)
     × ``noise_powers`` (default: each case noise-free and with its own noise) × ``kinds``
@@ -471,7 +472,9 @@ def run_bench(
     columns: per cell, ``abs`` thresholds calibrated on fault-free runs for its rate, the rate
     they give on fresh runs, and per row the delay, missed detections and isolation.
     ``store`` (:class:`~tsfault.study_store.StudyStore`): where each finished task is kept;
-    the tasks it holds are not run again (``--resume``: :mod:`tsfault.bench_resume`)."""
+    the tasks it holds are not run again (``--resume``: :mod:`tsfault.bench_resume`).
+    ``backend`` (:class:`~tsfault.parallel.Backend`): where the tasks run (default the forked
+    workers of this machine); the rows are the same on every backend."""
     t0 = time.perf_counter()
     if not (isinstance(seeds, int) and seeds >= 1):
         raise InvalidValueError(f"seeds = {seeds!r}; expected an integer >= 1")
@@ -498,7 +501,7 @@ def run_bench(
         from tsfault.bench_resume import stored, storing
 
         resume = {"done": stored(store), "on_result": storing(store)}
-    out = parallel_map(task, items, jobs=jobs, progress=progress, **resume)
+    out = parallel_map(task, items, jobs=jobs, progress=progress, backend=backend, **resume)
     rows = [r for rs, _t in out for r in rs]
     order = {(c.name, p): (i, j) for i, c in enumerate(built) for j, p in enumerate(powers[i])}
     rank = {k: i for i, k in enumerate(kinds)}

@@ -6,7 +6,7 @@ import argparse
 import textwrap
 
 from tsfault.cli.argtypes import float_list, positive_float, positive_int
-from tsfault.cli.options import add_jobs, add_resume
+from tsfault.cli.options import add_backend, add_jobs, add_resume, backend_of
 from tsfault.cli.output import diverged_status, fmt, out_dir, progress, recording, store
 
 EXAMPLES = {
@@ -49,6 +49,7 @@ def register(sub) -> None:
         "--seeds", type=positive_int, default=1, help="noise realisations per noisy cell (1)"
     )
     add_jobs(b)
+    add_backend(b)
     b.add_argument(
         "--t-final", type=positive_float, metavar="S", help="horizon [s] (default: the cases')"
     )
@@ -74,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
     from tsfault.bench import run_bench, write_leaderboard
 
     powers = [p for group in args.noise_power for p in group] if args.noise_power else None
+    backend = backend_of(args)
     detection = None
     if args.false_alarm_rate is not None:
         from tsfault.detection.study import DetectionSettings
@@ -94,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
             progress=progress("bench", "tasks"),
             detection=detection,
             store=tasks,
+            backend=backend,
         )
         paths = write_leaderboard(bench, out)
         written += paths.values()
