@@ -13,7 +13,17 @@ import numpy as np
 from tsfault.errors import InvalidValueError, ShapeError
 from tsfault.model.membership import TRAPEZOID, FuzzyPartition, _rule_weights_rows
 
-__all__ = ["Premise", "PremiseArrays"]
+__all__ = ["Premise", "PremiseArrays", "rule_index"]
+
+
+def rule_index(i, n_rules: int) -> int:
+    """``i`` if it is a rule index ``0 .. n_rules - 1`` (an integer, not a bool), else a clear
+    :class:`~tsfault.errors.InvalidValueError`."""
+    if isinstance(i, bool) or not isinstance(i, int | np.integer) or not (0 <= i < n_rules):
+        raise InvalidValueError(
+            f"rule index {i!r}; expected an integer in 0..{n_rules - 1} (0-based)"
+        )
+    return int(i)
 
 
 class PremiseArrays(NamedTuple):
@@ -177,14 +187,7 @@ class Premise:
 
     def rule_label(self, i: int) -> str:
         """Text of rule ``i`` (0-based), e.g. ``"x1 is about 0 and x2 is about 1.5708"``."""
-        if (
-            isinstance(i, bool)
-            or not isinstance(i, int | np.integer)
-            or not (0 <= i < self.n_rules)
-        ):
-            raise InvalidValueError(
-                f"rule index {i!r}; expected an integer in 0..{self.n_rules - 1} (0-based)"
-            )
+        rule_index(i, self.n_rules)
         parts = []
         for j, (var, p) in enumerate(zip(self.variables, self.partitions, strict=True)):
             s = int(self.rule_sets[i, j])

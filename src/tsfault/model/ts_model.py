@@ -30,7 +30,7 @@ import numpy as np
 
 from tsfault.errors import InvalidValueError, ShapeError
 from tsfault.model.membership import FuzzyPartition, MembershipFunction
-from tsfault.model.premise import Premise
+from tsfault.model.premise import Premise, rule_index
 
 __all__ = ["TSModel"]
 
@@ -290,14 +290,7 @@ class TSModel:
 
     def local_matrices(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(A_i, B_i, C_i)`` of rule ``i`` (0-based; the paper's rule ``i + 1``), read-only."""
-        if (
-            isinstance(i, bool)
-            or not isinstance(i, int | np.integer)
-            or not (0 <= i < self.n_rules)
-        ):
-            raise InvalidValueError(
-                f"rule index {i!r}; expected an integer in 0..{self.n_rules - 1} (0-based)"
-            )
+        rule_index(i, self.n_rules)
         return self.A[i], self.B[i], self.C[i]
 
     @property
