@@ -26,7 +26,8 @@ from importlib import metadata
 
 import numpy as np
 
-from tsfault.bench import DEFAULT_CASES, design, resolve_case
+from tsfault.bench import design
+from tsfault.bench_cases import DEFAULT_CASES, resolve_case
 from tsfault.estimators import registry
 
 

@@ -39,23 +39,14 @@ from typing import Any
 
 import numpy as np
 
+from tsfault.bench_cases import DEFAULT_CASES, BenchCase, resolve_case
 from tsfault.bench_detection import DETECTION_COLUMNS
-from tsfault.errors import DesignError, InvalidValueError, NotApplicableError, UnknownCaseError
+from tsfault.errors import DesignError, InvalidValueError, NotApplicableError
 from tsfault.estimators import registry
 from tsfault.files import atomic_write
 from tsfault.io import write_json
 from tsfault.metrics import fault_errors, state_errors
-from tsfault.sim.signals import NoiseSpec
 from tsfault.sim.simulate import Scenario
-
-#: The default bench: alias -> built-in case (its estimator supplies the T–S model) or a TOML
-#: configuration under the repository's ``examples/`` folder.
-DEFAULT_CASES: dict[str, str] = {
-    "ex1-constant": "ex1-constant-s2",
-    "ex1-timevarying": "ex1-timevarying-s2",
-    "ex2": "ex2-s2",
-    "mass-spring-damper": "examples/mass_spring_damper_s2.toml",
-}
 
 #: Columns of ``leaderboard.csv`` (and keys of each row of ``leaderboard.json``), in order.
 COLUMNS: tuple[str, ...] = (
@@ -92,153 +83,6 @@ LOOP_NOTE = (
 
 #: Points kept per line of the overlay figure (min/max envelope, as in tsfault.plotting).
 TRACE_POINTS = 4000
-
-
-# ------------------------------------------------------------------------------ the cases
-
-
-@dataclass(frozen=True)
-class BenchCase:
-    """One bench case: the plant, the T–S model the estimators are designed on, the noise-free
-    scenario, the case's own noise (the paper's, or the configuration's), the controller (on
-    the true state), the initial estimate and the evaluation window."""
-
-    name: str
-    plant: Any
-    model: Any
-    scenario: Scenario
-    noise: NoiseSpec | None
-    measurement_noise: NoiseSpec | None
-    controller: Any
-    xhat0: Any
-    eval_window: tuple[float, float]
-    fault_unit: str = ""
-    source: str = ""
-
-    def noise_powers(self) -> list[float]:
-        """The default noise powers: noise-free, and the case's noise if it has one."""
-        return [0.0] + ([self.noise.power] if self.noise is not None and self.noise.power else [])
-
-    def scenario_at(self, power: float) -> Scenario:
-        """The scenario with process noise of ``power`` on every state (the case's sample time
-        and channels; the paper's 1 ms on all states if the case has none); ``power = 0`` is
-        noise-free (measurement noise, if the case has any, only in the noisy variants)."""
-        if power == 0:
-            return replace(self.scenario, process_noise=None, measurement_noise=None)
-        from tsfault.cases import NOISE_SAMPLE_TIME
-
-        base = self.noise or NoiseSpec(power, NOISE_SAMPLE_TIME, tuple(range(self.plant.n_states)))
-        return replace(
-            self.scenario,
-            process_noise=replace(base, power=float(power)),
-            measurement_noise=self.measurement_noise,
-        )
-
-
-def _state_feedback(controller):
-    if controller is None or getattr(controller, "feedback", "state") == "state":
-        return controller
-    return replace(controller, feedback="state")
-
-
-def _builtin_case(name: str, spec: str) -> BenchCase:
-    from tsfault.case_registry import get_case
-    from tsfault.cases import NOISE_SAMPLE_TIME, build_case
-    from tsfault.examples import paper_example1, paper_example2
-
-    case = get_case(spec)
-    setup = build_case(spec)
-    model = getattr(setup.estimator, "model", None)
-    if model is None:
-        raise InvalidValueError(f"case {spec!r} has no T–S model for the bench's estimators")
-    noise = setup.scenario.process_noise
-    if noise is None:
-        power = {1: paper_example1, 2: paper_example2}[case.example].NOISE_POWER
-        noise = NoiseSpec(power, NOISE_SAMPLE_TIME, tuple(range(setup.plant.n_states)))
-    return BenchCase(
-        name=name,
-        plant=setup.plant,
-        model=model,
-        scenario=replace(setup.scenario, process_noise=None, measurement_noise=None),
-        noise=noise,
-        measurement_noise=setup.scenario.measurement_noise,
-        controller=_state_feedback(setup.controller),
-        xhat0=setup.xhat0,
-        eval_window=setup.eval_window,
-        fault_unit="N·m" if case.example == 2 else "",
-        source=f"built-in case {spec}",
-    )
-
-
-def _config_case(name: str | None, path: Path) -> BenchCase:
-    from tsfault.config import load_config
-
-    config = load_config(path)
-    if config.model is None:
-        raise InvalidValueError(f"{path}: no [ts] table; the bench needs a T–S model")
-    sc = config.scenario
-    return BenchCase(
-        name=name or config.name,
-        plant=config.plant,
-        model=config.model,
-        scenario=replace(sc, process_noise=None, measurement_noise=None),
-        noise=sc.process_noise,
-        measurement_noise=sc.measurement_noise,
-        controller=_state_feedback(config.controller),
-        xhat0=config.xhat0,
-        eval_window=config.eval_window,
-        source=f"configuration {path}",
-    )
-
-
-def _find_example(rel: str) -> Path | None:
-    """``examples/...`` in the source tree this package runs from, else under the cwd."""
-    for base in (Path(__file__).resolve().parents[2], Path.cwd()):
-        if (base / rel).is_file():
-            return base / rel
-    return None
-
-
-def resolve_case(spec: str, *, t_final: float | None = None) -> BenchCase:
-    """A bench case from an alias of :data:`DEFAULT_CASES`, a built-in case name (see
-    ``tsfault cases``; its estimator's T–S model) or a TOML configuration path; ``t_final``
-    shortens the horizon (and the evaluation window, as ``tsfault simulate`` does)."""
-    name: str | None = None
-    target = spec
-    if spec in DEFAULT_CASES:
-        name, target = spec, DEFAULT_CASES[spec]
-    from tsfault.resolve import is_config
-
-    if is_config(target):
-        path = Path(target)
-        if not path.is_file():
-            found = _find_example(target) if name is not None else None
-            if found is None:
-                raise InvalidValueError(
-                    f"bench case {spec!r}: configuration {target} not found (run from the "
-                    "repository root, or give its path with --case)"
-                )
-            path = found
-        case = _config_case(name, path)
-    else:
-        from tsfault.case_registry import all_cases, unknown_name_message
-
-        known = [*DEFAULT_CASES, *(c.name for c in all_cases())]
-        if target not in known:
-            raise UnknownCaseError(
-                unknown_name_message(f"bench case {spec!r}", target, known)
-                + f"; bench aliases: {', '.join(DEFAULT_CASES)}"
-            )
-        case = _builtin_case(name or spec, target)
-    if t_final is not None:
-        from tsfault.cases import fit_window
-
-        case = replace(
-            case,
-            scenario=replace(case.scenario, t_final=t_final),
-            eval_window=fit_window(case.eval_window, t_final),
-        )
-    return case
 
 
 # ------------------------------------------------------------------------------ metrics

@@ -46,7 +46,8 @@ def _own_setup(target: str, *, noise_power, seed, t_final):
 
 def _bench_setup(target: str, kind: str, *, noise_power, seed, t_final):
     """The bench's setup of ``target`` for estimator ``kind`` (default noise: the case's own)."""
-    from tsfault.bench import DEFAULT_CASES, design, resolve_case
+    from tsfault.bench import design
+    from tsfault.bench_cases import DEFAULT_CASES, resolve_case
     from tsfault.cases import CaseSetup, build_case
 
     case = resolve_case(target, t_final=t_final)
