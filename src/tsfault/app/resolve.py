@@ -18,9 +18,21 @@ from tsfault.estimators.rsmo import SlidingModeObserver
 
 
 def is_config(spec: str | Path) -> bool:
-    """True when ``spec`` names a configuration file: it ends in ``.toml`` or is a file."""
+    """True when ``spec`` names a configuration file: it ends in ``.toml``, is a file, or is
+    the name of a shipped example (``tsfault examples``)."""
     text = str(spec)
-    return text.endswith(".toml") or Path(text).is_file()
+    return text.endswith(".toml") or Path(text).is_file() or example_path(text) is not None
+
+
+def example_path(spec: str | Path) -> Path | None:
+    """The shipped example ``spec`` names, when it is not a file here (a file of that name in
+    the current folder wins); None otherwise."""
+    text = str(spec)
+    if Path(text).exists():
+        return None
+    from tsfault.config.examples import find
+
+    return find(text)
 
 
 @dataclass(frozen=True)
@@ -108,7 +120,7 @@ def resolve(spec: str | Path) -> Target:
     """
     text = str(spec)
     if is_config(text):
-        path = Path(text)
+        path = example_path(text) or Path(text)
         if path.is_dir():
             raise ConfigError(f"{path}: is a folder; expected a .toml configuration file")
         if not path.is_file():

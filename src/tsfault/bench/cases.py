@@ -15,12 +15,12 @@ from tsfault.sim.simulate import Scenario
 __all__ = ["CASE_SETS", "DEFAULT_CASES", "BenchCase", "expand_sets", "resolve_case"]
 
 #: The default bench: alias -> built-in case (its estimator supplies the T–S model) or a TOML
-#: configuration under the repository's ``examples/`` folder.
+#: configuration shipped in the package (``tsfault examples``), so that it runs from any folder.
 DEFAULT_CASES: dict[str, str] = {
     "ex1-constant": "ex1-constant-s2",
     "ex1-timevarying": "ex1-timevarying-s2",
     "ex2": "ex2-s2",
-    "mass-spring-damper": "examples/mass_spring_damper_s2.toml",
+    "mass-spring-damper": "mass_spring_damper_s2.toml",
 }
 
 
@@ -152,14 +152,6 @@ def _config_case(name: str | None, path: Path) -> BenchCase:
     )
 
 
-def _find_example(rel: str) -> Path | None:
-    """``examples/...`` in the source tree this package runs from, else under the cwd."""
-    for base in (Path(__file__).resolve().parents[3], Path.cwd()):
-        if (base / rel).is_file():
-            return base / rel
-    return None
-
-
 def resolve_case(spec: str, *, t_final: float | None = None) -> BenchCase:
     """A bench case from an alias of :data:`DEFAULT_CASES`, a built-in case name (see
     ``tsfault cases``; its estimator's T–S model) or a TOML configuration path; ``t_final``
@@ -168,18 +160,20 @@ def resolve_case(spec: str, *, t_final: float | None = None) -> BenchCase:
     target = spec
     if spec in DEFAULT_CASES:
         name, target = spec, DEFAULT_CASES[spec]
-    from tsfault.app.resolve import is_config
+    from tsfault.app.resolve import example_path, is_config
 
     if is_config(target):
-        path = Path(target)
+        if name is not None:  # a default case: always the shipped file, from any folder
+            from tsfault.config.examples import find
+
+            path = find(target) or Path(target)
+        else:
+            path = example_path(target) or Path(target)
         if not path.is_file():
-            found = _find_example(target) if name is not None else None
-            if found is None:
-                raise InvalidValueError(
-                    f"bench case {spec!r}: configuration {target} not found (run from the "
-                    "repository root, or give its path with --case)"
-                )
-            path = found
+            raise InvalidValueError(
+                f"bench case {spec!r}: configuration {target} not found (`tsfault examples` "
+                "lists the shipped ones)"
+            )
         case = _config_case(name, path)
     else:
         from tsfault.app.case_registry import all_cases, unknown_name_message

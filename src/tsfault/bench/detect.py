@@ -22,15 +22,19 @@ from tsfault.sim.signals import NoiseSpec
 
 
 def _is_config(name: str) -> bool:
-    return name.endswith(".toml") or Path(name).is_file()
+    from tsfault.app.resolve import is_config
+
+    return is_config(name)
 
 
 def _own_setup(target: str, *, noise_power, seed, t_final):
     """``(plant, scenario, estimator, controller, xhat0, window)`` of a case or configuration."""
     if _is_config(target):
+        from tsfault.app.resolve import example_path
         from tsfault.config import build_setup
 
-        setup = build_setup(Path(target), t_final=t_final, seed=seed)
+        path = example_path(target) or Path(target)
+        setup = build_setup(path, t_final=t_final, seed=seed)
         if noise_power is not None:
             n = setup.plant.n_states
             noise = NoiseSpec(noise_power, 1e-3, tuple(range(n))) if noise_power > 0 else None

@@ -21,6 +21,7 @@ from tsfault.cli import (
     detect,
     estimate,
     reproduce,
+    schema,
     simulate,
     studies,
     tune,
@@ -37,7 +38,7 @@ from tsfault.symbolic.budget import symbolic_budget
 
 #: The command modules, in the order of ``tsfault --help``: each registers its parsers
 #: (``register``) and names the examples of each command's ``--help`` (``EXAMPLES``).
-COMMANDS = (cases, simulate, estimate, design, studies, bench, tune, detect, reproduce)
+COMMANDS = (cases, schema, simulate, estimate, design, studies, bench, tune, detect, reproduce)
 
 #: Examples shown at the end of each command's ``--help``.
 EXAMPLES: dict[str, tuple[str, ...]] = {k: v for m in COMMANDS for k, v in m.EXAMPLES.items()}

@@ -42,13 +42,13 @@ def _add_json(p) -> None:
 
 def check(args: argparse.Namespace) -> int:
     """The report on stdout; one progress line per step (and its time) on stderr."""
-    from tsfault.app.resolve import is_config, resolve
+    from tsfault.app.resolve import example_path, is_config, resolve
     from tsfault.config import check_report
     from tsfault.symbolic import budget
 
     budget.active().progress = lambda line: print(f"check: {line}", file=sys.stderr, flush=True)
 
-    path = Path(args.config)
+    path = example_path(args.config) or Path(args.config)
     if not is_config(args.config):
         target = resolve(args.config)  # an unknown name: the closest case names
         if target.path is None:

@@ -10,7 +10,10 @@ from tsfault.cli.argtypes import float_list, nonnegative_float, positive_float, 
 from tsfault.errors import UsageError
 
 #: The help of a command's target argument.
-TARGET_HELP = "built-in case name (see `tsfault cases`) or a .toml configuration"
+TARGET_HELP = (
+    "built-in case name (see `tsfault cases`), a .toml configuration, or the name of a shipped "
+    "example (see `tsfault examples`)"
+)
 
 
 def add_run_options(parser: argparse.ArgumentParser, *, what: str) -> None:

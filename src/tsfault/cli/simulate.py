@@ -34,7 +34,8 @@ def register(sub) -> None:
 
     g = sub.add_parser("run", help="run a TOML configuration (your own plant) or a case")
     g.add_argument(
-        "config", help="path of the .toml file (see examples/README.md) or a built-in case"
+        "config", help="path of the .toml file, a shipped example's name (tsfault examples) or a "
+        "built-in case"
     )
     add_run_options(g, what="overrides [simulation]")
     g.set_defaults(fn=lambda args: simulate_target(args, args.config))

@@ -7,14 +7,14 @@
 * :func:`run_config` — simulate, summarise, write ``metrics.json`` and ``trajectory.csv``.
 
 Every problem with a file raises :class:`ConfigError` (a ``ValueError``) whose message starts
-with the file name. The schema is in ``examples/README.md`` (repository root) and in the module
-docstrings of :mod:`tsfault.config.plant`, :mod:`~tsfault.config.premise`,
-:mod:`~tsfault.config.tsmodel`, :mod:`~tsfault.config.scenario`,
-:mod:`~tsfault.config.controller` and :mod:`~tsfault.config.estimator`.
+with the file name. The schema is data (:mod:`tsfault.config.schema`, the tables in
+:mod:`~tsfault.config.schema_tables`): ``tsfault schema [TABLE]`` prints it, the docs'
+Configuration reference and the shipped JSON Schema are written from it.
 
-``examples/`` holds the paper's two examples as files (they reproduce the built-in cases
-``ex1-constant-s1``, ``ex1-constant-s2``, ``ex2-s2-paper-gains``) and a plant that is not in
-the paper, defined only by its files: the nonlinear mass–spring–damper of Tanaka and Wang
+The package ships example files (:mod:`tsfault.config.examples`, ``tsfault examples``),
+among them the paper's two examples (they reproduce the built-in cases ``ex1-constant-s1``,
+``ex1-constant-s2``, ``ex2-s2-paper-gains``) and a plant that is not in the paper, defined
+only by its files: the nonlinear mass–spring–damper of Tanaka and Wang
 (2001), ``x'' = -x' - 0.01 x - 0.1 x^3 + (1 + 0.13 x'^3)(u + mu)`` on ``|x|, |x'| <= 1.5``,
 output ``2 x + x'`` (relative degree 1), with its exact sector-nonlinearity T–S model (terms
 ``x^2``, ``x'^3``, four rules) and designed gains, run by strategy 2

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
+from tsfault.config import schema_tables
 from tsfault.config.plant import parse_definitions, parse_equation
 from tsfault.config.reader import Section
 from tsfault.control.pdc import ExpressionController, PDCController
@@ -23,14 +24,7 @@ from tsfault.errors import TsfaultError
 from tsfault.model.plant import NonlinearPlant
 from tsfault.model.ts_model import TSModel
 
-KINDS = ("none", "pdc", "expression", "pi")
-CONTROLLER_KEYS = {
-    "none": ("kind",),
-    "pdc": ("kind", "name", "feedback", "gains"),
-    "expression": ("kind", "name", "feedback", "law", "definitions", "reference"),
-    "pi": ("kind", "name", "feedback", "gains", "integral_gains", "track", "reference", "xi0"),
-}
-FTC_KEYS = ("mode", "threshold", "hold", "tau", "arm", "false_alarm_rate", "runs")
+KINDS = schema_tables.CONTROLLER_KINDS
 TIME = sp.Symbol("t")
 
 
@@ -40,10 +34,10 @@ def parse_controller(
     if sec is None:
         return None
     kind = sec.string("kind", choices=KINDS, hint="none, pdc, expression or pi")
-    sec.check_keys(CONTROLLER_KEYS[kind], why=f" with kind = {kind!r}")
+    sec.check_table(schema_tables.CONTROLLER, kind=kind)
     if kind == "none":
         return None
-    feedback = sec.string("feedback", "estimate", choices=("estimate", "state"))
+    feedback = sec.string("feedback", "estimate", choices=schema_tables.FEEDBACK)
     name = sec.string("name", kind)
     n, m = plant.n_states, plant.n_inputs
     if kind == "pdc":
@@ -177,7 +171,7 @@ def parse_ftc(sec: Section | None, plant: NonlinearPlant):
         return None
     from tsfault.control.ftc import FTC, FTC_MODES
 
-    sec.check_keys(FTC_KEYS)
+    sec.check_table(schema_tables.FTC)
     mode = sec.string("mode", "on", choices=FTC_MODES)
     m = plant.n_inputs
     thr = sec.vector("threshold", m, None, what="one alarm level per input")

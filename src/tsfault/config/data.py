@@ -20,12 +20,11 @@ import types
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from tsfault.config import schema_tables
 from tsfault.config.reader import Section
 
 #: Where the premise variables come from when a log has no recorded states.
-PREMISE_SOURCES = ("auto", "state", "output", "estimate")
-
-DATA_KEYS = ("columns", "premise_source", "resample", "eval_window")
+PREMISE_SOURCES = schema_tables.DATA_PREMISE_SOURCES
 
 
 @dataclass(frozen=True)
@@ -55,7 +54,7 @@ def parse_data(sec: Section | None) -> DataSpec:
     """The :class:`DataSpec` of a ``[data]`` table (the defaults without one)."""
     if sec is None:
         return DataSpec()
-    sec.check_keys(DATA_KEYS)
+    sec.check_table(schema_tables.DATA)
     cols = sec.raw("columns", {})
     if not isinstance(cols, dict) or not all(isinstance(v, str) for v in cols.values()):
         raise sec.fail('columns must be a table of strings, e.g. { u = "force", y = "pos" }')

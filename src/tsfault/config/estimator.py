@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from tsfault.config import schema_tables
 from tsfault.config.reader import Section
 from tsfault.design.backoff import NoDesignError
 from tsfault.errors import ConfigError, ShapeError, TsfaultError
@@ -148,7 +149,8 @@ def parse_estimator(
     choices = kinds()
     kind = sec.string("kind", choices=choices, hint=", ".join(choices))
     _check_inverse_outputs(sec, kind)
-    sec.check_keys(estimator_keys(kind), why=f" with kind = {kind!r}")
+    estimator_table, design_table = schema_tables.estimator_tables()
+    sec.check_table(estimator_table, kind=kind)
     if kind == "none":
         return None
     if model is None:
@@ -169,10 +171,11 @@ def parse_estimator(
     given: frozenset[str] = frozenset()
     if has_d:
         d = sec.table("design")
-        d.check_keys(cls.design_options)
+        d.check_table(design_table, kind=kind)
         design = types.MappingProxyType(_values(d, cls.design_options))
         given = frozenset(k for k in cls.design_options if d.has(k))
-    premise_source = sec.string("premise_source", "state", choices=("state", "estimate"))
+    sources = schema_tables.ESTIMATOR_PREMISE_SOURCES
+    premise_source = sec.string("premise_source", "state", choices=sources)
     name = sec.string("name", kind)
     params = _values(sec, cls.parameters)
     for key, prm in cls.parameters.items():

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from tsfault.app.cases import CaseSetup, override_setup
+from tsfault.config import schema_tables
 from tsfault.config.controller import parse_controller, parse_ftc
 from tsfault.config.data import DataSpec, parse_data
 from tsfault.config.estimator import EstimatorSpec, build_estimator, parse_estimator
@@ -33,24 +34,6 @@ from tsfault.model.ts_model import TSModel
 from tsfault.sim.simulate import Scenario
 from tsfault.symbolic import budget
 
-TOP_KEYS = (
-    "name",
-    "description",
-    "plant",
-    "premise",
-    "ts",
-    "fault",
-    "disturbance",
-    "noise",
-    "measurement_noise",
-    "controller",
-    "estimator",
-    "simulation",
-    "ftc",
-    "data",
-    "symbolic_budget",
-    "signal",
-)
 #: Largest configuration file read, in bytes.
 MAX_FILE_SIZE = 2_000_000
 
@@ -129,7 +112,7 @@ def load_config(path: str | Path) -> Config:
     path, data = read_toml(path)
     file = str(path)
     top = Section(data, "the top level", file)
-    top.check_keys(TOP_KEYS)
+    top.check_table(schema_tables.TOP)
     name = top.string("name", path.stem)
     description = top.string("description", "")
     if top.has("symbolic_budget"):  # the command line and the environment take precedence
@@ -187,7 +170,7 @@ def load_config(path: str | Path) -> Config:
         estimator=estimator,
         ftc=ftc,
         data=parse_data(top.table("data")),
-        units=parse_units(plant_sec, plant),
+        units={**parse_units(plant_sec, plant), **{d.name: d.unit for d in signals if d.unit}},
         x0_spread=parts.x0_spread,
     )
 

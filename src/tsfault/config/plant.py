@@ -21,24 +21,13 @@ from collections.abc import Mapping
 
 import sympy as sp
 
+from tsfault.config import schema_tables
 from tsfault.config.reader import Section, check_name, constant, kind_of
 from tsfault.config.signals import SignalDecl, delta_name, parameter_fault_names
 from tsfault.errors import TsfaultError
 from tsfault.model.expressions import MAX_EXPONENT, parse_expression
 from tsfault.model.plant import NonlinearPlant
 
-PLANT_KEYS = (
-    "name",
-    "states",
-    "inputs",
-    "disturbances",
-    "parameters",
-    "definitions",
-    "equations",
-    "outputs",
-    "bounds",
-    "units",
-)
 #: Largest expression tree (nodes, definitions substituted) an equation may become.
 MAX_TREE_SIZE = 20_000
 MAX_STATES = 64
@@ -192,7 +181,7 @@ def parse_plant(
     the plant's last disturbance inputs, modelled at their nominal values. The parameters
     that ``kind = "parameter"`` faults of ``fault_secs`` change get a deviation input
     ``delta_<name>`` before them (:mod:`tsfault.config.signals`)."""
-    sec.check_keys(PLANT_KEYS)
+    sec.check_table(schema_tables.PLANT)
     name = sec.string("name", default_name)
     hint_states = 'e.g. states = ["x1", "x2"]'
     states = sec.names("states", "state", max_count=MAX_STATES, hint=hint_states)

@@ -13,6 +13,7 @@ import math
 import numpy as np
 import sympy as sp
 
+from tsfault.config import schema_tables
 from tsfault.config.reader import Section, kind_of, to_array
 from tsfault.errors import ConfigError, TsfaultError
 from tsfault.model.expressions import parse_expression
@@ -21,17 +22,7 @@ from tsfault.model.plant import NonlinearPlant
 from tsfault.model.premise import Premise
 from tsfault.model.sector import expression_text
 
-PREMISE_KEYS = ("variable", "name", "centres", "range", "sets")
-SET_KEYS = ("kind", "params", "label")
-#: kind -> (number of params, their meaning)
-SET_KINDS = {
-    "triangle": (3, "[a, b, c]: 0 outside (a, c), peak 1 at b"),
-    "trapezoid": (4, "[a, b, c, d]: rising on [a, b], 1 on [b, c], falling on [c, d]"),
-    "left_shoulder": (2, "[b, c]: 1 for z <= b, falling to 0 at c"),
-    "right_shoulder": (2, "[a, b]: 0 for z <= a, rising to 1 at b"),
-    "gaussian": (2, "[centre, sigma]"),
-    "sigmoid": (2, "[centre, slope]"),
-}
+SET_KINDS = schema_tables.SET_KINDS
 MAX_RULES = 1024
 MAX_SETS = 32
 
@@ -79,7 +70,7 @@ def _set(sec: Section, k: int, value: object) -> MembershipFunction:
             '{kind = "triangle", params = [a, b, c]}'
         )
     item = Section(value, f"{sec.label} {where}", sec.file)
-    item.check_keys(SET_KEYS)
+    item.check_table(schema_tables.PREMISE_SETS)
     kind = item.string("kind", choices=tuple(SET_KINDS), hint="the shape of the set")
     count, meaning = SET_KINDS[kind]
     par = item.array("params", hint=f"{kind} takes {meaning}")
@@ -98,7 +89,7 @@ def _set(sec: Section, k: int, value: object) -> MembershipFunction:
 
 def parse_partition(sec: Section, plant: NonlinearPlant) -> tuple[str, FuzzyPartition]:
     """One ``[[premise]]`` table: ``(variable string, partition)``."""
-    sec.check_keys(PREMISE_KEYS)
+    sec.check_table(schema_tables.PREMISE)
     variable = premise_variable(sec, plant, sec.raw("variable", hint='e.g. variable = "x1"'))
     name = sec.string("name", variable)
     rng = _range(sec)

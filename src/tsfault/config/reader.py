@@ -9,6 +9,7 @@ evaluated — nothing is executed.
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import keyword
 import math
@@ -20,6 +21,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from tsfault.config.schema import Table
 from tsfault.errors import ConfigError, TsfaultError
 from tsfault.model.expressions import CONSTANTS, FUNCTIONS, parse_expression
 
@@ -138,6 +140,9 @@ class Section:
         self.data = data
         self.label = label
         self.file = file
+        #: the schema table checked by :meth:`check_table` (its descriptions fill the hints)
+        self.schema: Table | None = None
+        self._selected: dict[str, str | None] = {}
 
     # errors -------------------------------------------------------------------------------
     def error(self, message: str) -> ConfigError:
@@ -168,6 +173,28 @@ class Section:
                     f"{', '.join(allowed)}{hint}"
                 )
 
+    def check_table(self, table: Table, **selected: str | None) -> None:
+        """:meth:`check_keys` with the keys that ``table`` takes with the selector values
+        ``selected`` (``kind = "pdc"``); an unknown key's message names the closest key with
+        its description and the ``tsfault schema`` command that lists them all."""
+        self.schema = table
+        self._selected = selected
+        allowed = table.keys_for(**selected)
+        shown = [f"{k} = {v!r}" for k, v in selected.items() if k in self.data]
+        why = f" with {', '.join(shown)}" if shown else ""
+        for key in self.data:
+            if key not in allowed:
+                close = difflib.get_close_matches(str(key), allowed, n=1)
+                hint = ""
+                if close:
+                    doc = table.key(close[0], **selected).doc
+                    hint = f" (did you mean '{close[0]}': {doc}?)"
+                raise self.error(
+                    f"unknown key '{key}' in {self.label}{why}; expected one of: "
+                    f"{', '.join(allowed)}{hint}; `tsfault schema {table.name or 'top'}` "
+                    "describes them"
+                )
+
     def has(self, key: str) -> bool:
         return key in self.data
 
@@ -175,6 +202,9 @@ class Section:
         if key in self.data:
             return self.data[key]
         if default is MISSING:
+            if not hint and self.schema is not None:
+                with contextlib.suppress(KeyError):
+                    hint = self.schema.key(key, **self._selected).doc
             extra = f" ({hint})" if hint else ""
             raise self.error(f"{self.label} is missing the key '{key}'{extra}")
         return default

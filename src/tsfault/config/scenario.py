@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 
 from tsfault.app.cases import DEFAULT_DT, NOISE_SAMPLE_TIME, fit_window
+from tsfault.config import schema_tables
 from tsfault.config.reader import Section
 from tsfault.config.signals import delta_name, fault_kind, parameter_terms
 from tsfault.errors import ConfigError, TsfaultError
@@ -21,27 +22,6 @@ from tsfault.model.plant import NonlinearPlant
 from tsfault.sim.signals import FaultProfile, FaultTerm, NoiseSpec
 from tsfault.sim.simulate import ALL_METHODS, Scenario
 
-_SHAPE_KEYS = {
-    "constant": ("amplitude",),
-    "sine": ("amplitude", "omega", "phase"),
-    "exp_rise": ("amplitude", "rate"),
-    "ramp": ("amplitude",),
-}
-FAULT_COMMON = ("shape", "channel", "t_on", "t_off", "t_ref", "kind")
-NOISE_KEYS = ("power", "sigma", "sample_time", "channels")
-SIMULATION_KEYS = (
-    "t_final",
-    "dt",
-    "method",
-    "seed",
-    "x0",
-    "x0_spread",
-    "xhat0",
-    "eval_window",
-    "record_stride",
-    "bound",
-    "allow_partial_step",
-)
 #: Largest number of recorded samples (rows of the trajectory) a file may ask for.
 MAX_RECORDED = 20_000_000
 MAX_FAULT_TERMS = 64
@@ -134,8 +114,11 @@ def _profile(
         raise secs[0].error(f"{len(secs)} [[{table}]] terms; at most {MAX_FAULT_TERMS} allowed")
     terms = []
     for sec in secs:
-        shape = sec.string("shape", choices=tuple(_SHAPE_KEYS), hint=f"the {table}'s time shape")
-        sec.check_keys((*FAULT_COMMON, *_SHAPE_KEYS[shape]), why=f" with shape = {shape!r}")
+        shape = sec.string("shape", choices=schema_tables.SHAPES, hint=f"the {table}'s time shape")
+        if table == "fault":
+            sec.check_table(schema_tables.FAULT, kind="actuator", shape=shape)
+        else:
+            sec.check_table(schema_tables.DISTURBANCE, shape=shape)
         t_on = sec.number("t_on", 0.0, minimum=0.0)
         t_off = sec.number("t_off", math.inf, allow_inf=True)
         if not t_off > t_on:
@@ -164,7 +147,7 @@ def _profile(
 def parse_noise(sec: Section | None, names: tuple[str, ...], what: str) -> NoiseSpec | None:
     if sec is None:
         return None
-    sec.check_keys(NOISE_KEYS)
+    sec.check_table(schema_tables.NOISE if what == "state" else schema_tables.MEASUREMENT_NOISE)
     sample_time = sec.number("sample_time", NOISE_SAMPLE_TIME, positive=True)
     chans = sec.names("channels", what, default=names)
     for c in chans:
@@ -215,7 +198,7 @@ def parse_simulation(
     disturbance: FaultProfile | None = None,
     signals: tuple = (),
 ) -> ScenarioParts:
-    sec.check_keys(SIMULATION_KEYS)
+    sec.check_table(schema_tables.SIMULATION)
     n = plant.n_states
     names = ", ".join(plant.state_names)
     t_final = sec.number("t_final", 10.0, positive=True)

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
+from tsfault.config import schema_tables
 from tsfault.config.reader import Section, check_name
 from tsfault.errors import ConfigError, TsfaultError
 from tsfault.model.expressions import parse_expression
@@ -48,11 +49,6 @@ from tsfault.sim.known_signals import (
 )
 from tsfault.sim.signals import FaultTerm
 
-SIGNAL_KEYS = (
-    "name", "formula", "file", "column", "time_column", "generator", "mean", "sigma", "seed",
-    "sample_time", "length_scale", "cutoff", "nominal", "units",
-)  # fmt: skip
-PARAMETER_FAULT_KEYS = ("kind", "parameter", "value", "t_on", "t_off", "ramp_time")
 MAX_SIGNALS = 32
 MAX_CSV_ROWS = 2_000_000
 
@@ -64,11 +60,12 @@ class SignalDecl:
     name: str
     signal: KnownSignal
     nominal: float
+    unit: str = ""  # ``units``: its unit in metrics.json and on axes (labels only)
 
 
 def fault_kind(sec: Section) -> str:
     """``kind`` of a ``[[fault]]`` table: ``"actuator"`` (default) or ``"parameter"``."""
-    return sec.string("kind", "actuator", choices=("actuator", "parameter"))
+    return sec.string("kind", "actuator", choices=schema_tables.FAULT_KINDS)
 
 
 def parse_signals(secs: list[Section], base: Path) -> tuple[SignalDecl, ...]:
@@ -77,7 +74,7 @@ def parse_signals(secs: list[Section], base: Path) -> tuple[SignalDecl, ...]:
         raise secs[0].error(f"{len(secs)} [[signal]] tables; at most {MAX_SIGNALS} allowed")
     out: list[SignalDecl] = []
     for sec in secs:
-        sec.check_keys(SIGNAL_KEYS)
+        sec.check_table(schema_tables.SIGNAL)
         try:
             name = check_name(sec.string("name", hint="the name the equations use"),
                               sec.where("name"), "signal")  # fmt: skip
@@ -103,7 +100,7 @@ def parse_signals(secs: list[Section], base: Path) -> tuple[SignalDecl, ...]:
             nominal = signal.mean
         else:
             nominal = float(signal.values(np.zeros(1))[0])
-        out.append(SignalDecl(name, signal, nominal))
+        out.append(SignalDecl(name, signal, nominal, sec.string("units", "")))
     return tuple(out)
 
 
@@ -159,7 +156,7 @@ def parameter_fault_names(secs: list[Section], params: dict[str, float]) -> tupl
     for sec in secs:
         if fault_kind(sec) != "parameter":
             continue
-        sec.check_keys(PARAMETER_FAULT_KEYS, why=' with kind = "parameter"')
+        sec.check_table(schema_tables.FAULT, kind="parameter")
         p = sec.string("parameter", hint="the name of a [plant] parameter")
         if p not in params:
             raise sec.fail(

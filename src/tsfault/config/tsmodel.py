@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
+from tsfault.config import schema_tables
 from tsfault.config.plant import parse_equation
 from tsfault.config.premise import build_premise, resting_state, rule_centres
 from tsfault.config.reader import Section, check_name
@@ -50,16 +51,7 @@ from tsfault.model.plant import NonlinearPlant
 from tsfault.model.sector import SectorModel, sector_model
 from tsfault.model.ts_model import TSModel
 
-METHODS = ("local", "jacobian", "sector", "given", "linear")
-_COMMON = ("method", "rules")
-TS_KEYS = {
-    "local": (*_COMMON, "substitutions"),
-    "jacobian": (*_COMMON, "operating_points", "operating_inputs", "affine"),
-    "sector": ("method", "terms", "A", "B", "C", "samples", "check_samples"),
-    "given": (*_COMMON, "A", "B", "C", "affine"),
-    "linear": ("method",),
-}
-TERM_KEYS = ("expression", "name", "bounds")
+METHODS = schema_tables.TS_METHODS
 #: A sector model whose blended form differs from the plant by more than this (relative) is
 #: refused.
 SECTOR_TOL = 1e-8
@@ -172,7 +164,7 @@ def _term_list(sec: Section, plant: NonlinearPlant, symbols, definitions=None):
     for j, item in enumerate(raw):
         if isinstance(item, dict):
             t = Section(item, f"{sec.label} terms[{j}]", sec.file)
-            t.check_keys(TERM_KEYS)
+            t.check_table(schema_tables.TS_TERMS)
             text = t.raw("expression", hint='e.g. expression = "x1**2"')
             name = t.string("name", f"z{j + 1}")
             try:
@@ -275,7 +267,7 @@ def parse_ts(
 ) -> TSBuild:
     """The T–S model of ``[ts]``; ConfigError for any problem (the library's message kept)."""
     method = sec.string("method", choices=METHODS, hint="how to build the T–S model")
-    sec.check_keys(TS_KEYS[method], why=f" with method = {method!r}")
+    sec.check_table(schema_tables.TS, method=method)
     try:
         if method == "linear" or (
             method == "sector" and not sec.has("terms") and nonlinear_entry(plant) is None
