@@ -57,6 +57,7 @@ SLOW = frozenset(
         "tests/test_units_invariance.py::test_same_verdict_and_estimate_in_other_units[smo-eoi]",
         "tests/test_units_invariance.py::test_same_verdict_and_estimate_in_other_units[uio]",
         "tests/test_schema.py::test_every_key_read_is_documented_and_every_documented_key_is_read",
+        "tests/test_newcomer.py::test_from_an_empty_folder_new_check_run_plot_bench",
     }
 )
 
