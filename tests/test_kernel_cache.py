@@ -88,3 +88,31 @@ def test_an_intact_entry_loads_without_a_warning(cache, monkeypatch, recwarn):
     _fresh_process(monkeypatch)
     assert kernel_cache.load(SOURCE, []).run(0.5) == pytest.approx(1.479425538604203)
     assert not [w for w in recwarn if issubclass(w.category, KernelCacheWarning)]
+
+
+_WAIT_THEN_RUN = """
+import sys, time
+from pathlib import Path
+from tsfault.sim import kernel_cache
+mod = kernel_cache.load(sys.argv[1], [])
+while not Path(sys.argv[2]).exists():  # both processes ask for the kernel at the same moment
+    time.sleep(0.005)
+mod.run(0.5)
+print(sum(mod.run.stats.cache_misses.values()))  # 1: this process compiled it
+"""
+
+
+def test_two_processes_that_need_one_kernel_at_once_compile_it_once(tmp_path):
+    import os
+    import subprocess
+    import time
+
+    source = SOURCE + "\n# this test's own kernel\n"
+    env = {**os.environ, "TSFAULT_CACHE_DIR": str(tmp_path)}
+    go = tmp_path / "go"
+    cmd = [sys.executable, "-c", _WAIT_THEN_RUN, source, str(go)]
+    procs = [subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, text=True) for _ in "ab"]
+    time.sleep(3)  # both imported and waiting
+    go.touch()
+    misses = sorted(int(p.communicate(timeout=120)[0].split()[-1]) for p in procs)
+    assert misses == [0, 1]  # one compiled; the other waited and loaded its machine code

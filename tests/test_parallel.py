@@ -122,6 +122,21 @@ def test_parallel_map_order_and_progress_reach_n_of_n():
     assert seen == [*range(9), "closed"]  # every item counted, and the bar closed
 
 
+def _pid_of(item):
+    return item, os.getpid()
+
+
+def test_first_here_false_runs_every_item_in_the_workers():
+    here = os.getpid()
+    first = parallel_map(_pid_of, range(5), jobs=2)
+    assert first[0] == (0, here) and all(pid != here for _i, pid in first[1:])
+    at_once = parallel_map(_pid_of, range(5), jobs=2, first_here=False)
+    assert [i for i, _pid in at_once] == list(range(5))
+    assert all(pid != here for _i, pid in at_once)  # each worker compiles its own kernels
+    alone = parallel_map(_pid_of, range(3), jobs=1, first_here=False)
+    assert alone == [(i, here) for i in range(3)]
+
+
 def _summary(path):
     rows = json.loads(path.read_text())
     for row in rows:

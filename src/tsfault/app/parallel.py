@@ -58,20 +58,23 @@ def parallel_map(
     on_result: Callable[[Sequence[int], Sequence], None] | None = None,
     keep: bool = True,
     backend: Backend | None = None,
+    first_here: bool = True,
 ) -> list | None:
     """``[fn(item) for item in items]``, in order, with ``jobs`` forked worker processes.
 
-    The first item to compute runs in this process (see the module docstring); where
-    ``fork`` is unavailable everything runs here. Each task is ``chunk`` consecutive items
-    (many short runs per task instead of one message per run). ``done`` (index -> result, or
-    only the indices with ``keep = False``): results known already (a resumed study), not
+    The first item to compute runs in this process (see the module docstring); where ``fork`` is
+    unavailable everything runs here. ``first_here = False``: the workers fork at once and run
+    every item (items that need different kernels, as the cases of ``reproduce``: each worker
+    compiles the kernels of its own items, in parallel). Each task is ``chunk`` consecutive
+    items (many short runs per task instead of one message per run). ``done`` (index -> result,
+    or only the indices with ``keep = False``): results known already (a resumed study), not
     computed again. ``on_result(indices, results)`` is called in this process as each task's
-    results arrive (to store them, one transaction per task). ``keep = False``: the results
-    are not kept (a stored study reads them back from its store; memory stays flat) and
-    ``None`` is returned. ``progress`` wraps an iterable (a progress bar): it is advanced once
-    per finished item (the ``done`` ones first) and exhausted at the end, so a bar reaches N/N
-    and closes. ``backend``: where the tasks run (:class:`Backend`; default the forked
-    workers of this machine).
+    results arrive (to store them, one transaction per task). ``keep = False``: the results are
+    not kept (a stored study reads them back from its store; memory stays flat) and ``None`` is
+    returned. ``progress`` wraps an iterable (a progress bar): it is advanced once per finished
+    item (the ``done`` ones first) and exhausted at the end, so a bar reaches N/N and closes.
+    ``backend``: where the tasks run (:class:`Backend`; default the forked workers of this
+    machine).
     """
     items = list(items)
     done = done if done is not None else {}
@@ -82,7 +85,9 @@ def parallel_map(
     ticks = iter(progress(range(len(items)))) if progress else iter(())
     for _ in done:
         next(ticks, None)
-    tasks = parallel_tasks(fn, items, jobs=jobs, chunk=chunk, skip=done, backend=backend)
+    tasks = parallel_tasks(
+        fn, items, jobs=jobs, chunk=chunk, skip=done, backend=backend, first_here=first_here
+    )
     for indices, values in tasks:
         if results is not None:
             for i, value in zip(indices, values, strict=True):
@@ -104,11 +109,12 @@ def parallel_tasks(
     chunk: int = 1,
     skip: Iterable[int] = (),
     backend: Backend | None = None,
+    first_here: bool = True,
 ) -> Iterator[tuple[tuple[int, ...], list]]:
     """``(indices, [fn(items[i]) for i in indices])`` for each finished task, in the order the
     tasks finish; the items whose index is in ``skip`` are not computed. See
-    :func:`parallel_map` for ``jobs``, ``chunk`` and ``backend``; on a Dask backend every
-    task runs on the cluster (``fn`` and the items are pickled: see
+    :func:`parallel_map` for ``jobs``, ``chunk``, ``backend`` and ``first_here``; on a Dask
+    backend every task runs on the cluster (``fn`` and the items are pickled: see
     :mod:`tsfault.app.dask_backend`)."""
     if not (isinstance(jobs, int) and jobs >= 1):
         raise InvalidValueError(f"jobs = {jobs!r}; expected an integer >= 1")
@@ -127,9 +133,12 @@ def parallel_tasks(
         workers = min(jobs, len(spans))
         yield from dask_tasks(fn, items, spans, scheduler=backend.scheduler, workers=workers)
         return
-    yield (todo[0],), [fn(items[todo[0]])]
-    rest = todo[1:]
-    if jobs > 1 and len(rest) > 1 and "fork" in mp.get_all_start_methods():
+    forks = jobs > 1 and "fork" in mp.get_all_start_methods()
+    rest = todo
+    if first_here or not forks or len(todo) < 2:
+        yield (todo[0],), [fn(items[todo[0]])]
+        rest = todo[1:]
+    if forks and len(rest) > 1:
         spans = [tuple(rest[k : k + chunk]) for k in range(0, len(rest), chunk)]
         with ProcessPoolExecutor(
             max_workers=min(jobs, len(spans)),

@@ -196,8 +196,9 @@ def reproduce(
 ) -> Reproduction:
     """Run ``cases`` (default: all), then write summary.json and report.html into ``out``.
 
-    ``jobs > 1`` runs the cases in that many worker processes (forked after the first case has
-    compiled or loaded the kernel, so no worker compiles it again); results are identical and
+    ``jobs > 1`` runs the cases in that many worker processes, forked at once: each compiles
+    the kernels of its cases, in parallel, and a kernel two workers need at the same time is
+    compiled once (:func:`tsfault.sim.kernel_cache.compile_once`); results are identical and
     in the same order.
 
     ``bench = True`` also runs :func:`tsfault.bench.study.run_bench` on ``bench_cases`` (the paper's
@@ -232,7 +233,10 @@ def reproduce(
             if found is not None:
                 done[i] = found
         run = functools.partial(_run_named, out=out, every=every)
-        results = parallel_map(run, names, jobs=jobs, progress=progress, done=done)
+        # the cases need different kernels: the workers fork at once, each compiles its own
+        results = parallel_map(
+            run, names, jobs=jobs, progress=progress, done=done, first_here=False
+        )
         summary = [metrics for metrics, _figs in results]
         figures = {n: figs for n, (_m, figs) in zip(names, results, strict=True)}
         board = None

@@ -6,7 +6,9 @@ process or an earlier one, loads numba's cached machine code and compiles nothin
 values (gains, τ, x0, noise, fault amplitudes, plant parameters) are not in the source.
 
 The folder is ``$TSFAULT_CACHE_DIR``, else ``$XDG_CACHE_HOME/tsfault/kernels``, else
-``~/.cache/tsfault/kernels``. Files appear whole (temporary name, then rename).
+``~/.cache/tsfault/kernels``. Files appear whole (temporary name, then rename). A function's
+first call compiles it under a lock file of its kernel (:func:`compile_once`): processes that
+need one kernel at the same time compile it once, different kernels compile in parallel.
 
 Every entry is checked before it is used. A module file whose text is not the source its name
 stands for (edited, truncated, emptied, overwritten) is written again; machine code numba
@@ -25,6 +27,11 @@ import sys
 import threading
 import warnings
 from pathlib import Path
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: no lock, a kernel needed by two processes compiles twice
+    fcntl = None  # type: ignore[assignment]
 from types import ModuleType
 
 import numba
@@ -132,6 +139,7 @@ class _Guarded:
             if raw is not None:  # a caller kept this function (functools.partial): no check
                 return raw(*args, **kwargs)
             try:
+                compile_once(self._path.parent, self._key, getattr(self._module, name), args)
                 out = getattr(self._module, name)(*args, **kwargs)
             except Exception as exc:
                 if self._retried or not _numba_files(self._path.parent, self._key):
@@ -158,6 +166,30 @@ class _Guarded:
         path, key = self._path, self._key
         self.__dict__.clear()  # the functions already handed out by the old module
         self.__dict__.update(_module=module, _path=path, _key=key, _retried=True)
+
+
+def compile_once(folder: Path, key: str, fn, args: tuple) -> None:
+    """Compile (or load) ``fn``'s machine code for ``args`` holding a lock file of the kernel
+    and function in the cache folder: processes that need the same kernel at once (the
+    workers of a study, of ``reproduce``, of the tests) compile it once; the others wait and
+    load it from the cache. Different kernels compile in parallel."""
+    if not hasattr(fn, "typeof_pyval") or fcntl is None:  # not a numba dispatcher
+        return
+    types = tuple(fn.typeof_pyval(a) for a in args)
+    if types in fn.overloads:
+        return
+    lock = folder / f"k_{key}.{fn.__name__}.lock"
+    try:
+        handle = open(lock, "a+b")  # held across the compile
+    except OSError:  # a read-only cache folder: compile without the lock
+        fn.compile(types)
+        return
+    with handle:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX)
+        try:
+            fn.compile(types)
+        finally:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_UN)
 
 
 def load(source: str, modules: list[str]) -> ModuleType:
