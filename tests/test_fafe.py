@@ -98,7 +98,7 @@ def test_lmi_certificate_rebuilt_in_numpy():
     d = design_fafe(model, sigma=sigma, alpha=alpha)
     P, F, Cm = d.P, d.F, model.C[0]
     B1 = model.B[0]
-    assert np.isclose(np.linalg.norm(F, 2), 1.0)
+    assert np.isclose(np.linalg.norm(F @ Cm @ B1, 2), 1.0)  # max_i ||F C B_i||: b = (1, 0.65)
     assert np.all(np.linalg.eigvalsh(P) > 0)
     for i in range(model.n_rules):
         Ai, Bi = model.A[i], model.B[i]
@@ -157,7 +157,8 @@ def test_default_does_not_look_at_the_fault():
     a = FAFE.default(plant, model, sc)
     b = FAFE.default(plant, model, replace(sc, fault=ex1.fault_profile("time-varying")))
     assert np.array_equal(a.gains, b.gains) and a.gamma == b.gamma == 1e3
-    assert a.step_ratio() < 2.0 and np.allclose(a.F, [[1.0]])
+    # F normalised to max_i ||F C B_i|| = 1 (C B_1 = 3): the fault loop's rate is Γ = 1e3 1/s
+    assert a.step_ratio() < 2.0 and np.allclose(a.F, [[1.0 / 3.0]])
 
 
 TOML = """

@@ -72,8 +72,9 @@ def test_lmi_certificate_rebuilt_in_numpy():
     alpha = 0.5
     d = design_smo_eoi(model, alpha=alpha)
     P, Cm = d.P, model.C[0]
-    assert np.isclose(np.linalg.norm(d.F[0], 2), 1.0)
-    assert np.allclose(d.F[1], 0.65 * d.F[0])  # B_2 = 0.65 B_1
+    # normalised: max_i ||F_i C B_i|| = 1 (here rule 1: B_2 = 0.65 B_1)
+    assert np.isclose(np.linalg.norm(d.F[0] @ Cm @ model.B[0], 2), 1.0)
+    assert np.allclose(d.F[1], 0.65 * d.F[0])
     assert np.all(np.linalg.eigvalsh(P) > 0)
     for i in range(model.n_rules):
         assert np.max(np.abs(P @ model.B[i] - Cm.T @ d.F[i].T)) <= 1e-8

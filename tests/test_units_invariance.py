@@ -92,25 +92,7 @@ def test_the_scaled_plants_are_the_same_plant(cases):
         )
 
 
-#: Kinds whose default LMI design is still solved in the plant's own units: another optimum
-#: (smo-eoi: gains 1 % apart; pi: other gains) or no certified design at all (fafe: its
-#: equality-constrained LMI infeasible at 1e6). Strict: the test fails once they are fixed.
-NOT_YET_UNITS_FREE = {
-    "fafe": "FAFE LMI infeasible in the 1e6 units",
-    "smo-eoi": "smo-eoi LMI optimum depends on the units (gains 1 % apart)",
-    "pi": "PI LMI optimum depends on the units",
-}
-
-
-@pytest.mark.parametrize(
-    "kind",
-    [
-        pytest.param(k, marks=pytest.mark.xfail(strict=True, reason=NOT_YET_UNITS_FREE[k]))
-        if k in NOT_YET_UNITS_FREE
-        else k
-        for k in registry.kinds()
-    ],
-)
+@pytest.mark.parametrize("kind", registry.kinds())
 def test_same_verdict_and_estimate_in_other_units(cases, kind):
     base = cases[1.0]
     verdict = applicability(kind, base.plant, base.model)
@@ -123,6 +105,33 @@ def test_same_verdict_and_estimate_in_other_units(cases, kind):
         if ref[2] is not None:
             scale = float(np.abs(ref[2]).max())
             np.testing.assert_allclose(got[2], ref[2], rtol=0, atol=1e-6 * scale)
+
+
+#: The kinds whose default design is an LMI with the input matrix in it (an equality
+#: ``Bᵀ P = F C``, or the augmented PI model): solved on the balanced model, mapped back.
+BALANCED_LMI_KINDS = ("fafe", "smo-eoi", "pi")
+
+
+@pytest.mark.parametrize("kind", BALANCED_LMI_KINDS)
+def test_balanced_lmi_designs_map_back_to_the_same_gains(tmp_path, cases, kind):
+    """x1 in µm and x2 in Mm/s (the state units 1e12 apart, so A's entries change too, not
+    only B's): the designed gains are the base plant's mapped by the change of units
+    (``L → D L D_y⁻¹``), and the fault estimate is the same to 1e-6 of its scale."""
+    from tsfault.estimators.registry import get
+
+    base, case = cases[1.0], _case(tmp_path, 1e6, 1e-6)
+    cls = get(kind)
+    ref = cls.default(base.plant, base.model, base.scenario)
+    got = cls.default(case.plant, case.model, case.scenario)
+    n = base.model.n_states
+    Dx = np.ones(len(ref.gains[0]))  # x̄ = [x; ξ] for pi: ξ in the fault's units, unchanged
+    Dx[:n] = [1e6, 1e-6]
+    want = ref.gains * Dx[None, :, None] / 1e6  # y in units 1e6 smaller
+    scale = np.abs(want).max(axis=(0, 2), keepdims=True)
+    np.testing.assert_allclose(got.gains / scale, want / scale, rtol=0, atol=1e-6)
+    e_ref, e_got = _estimate(kind, base), _estimate(kind, case)
+    assert e_got[0] == e_ref[0] == "ok", (e_got[:2], e_ref[:2])
+    np.testing.assert_allclose(e_got[2], e_ref[2], rtol=0, atol=1e-6 * np.abs(e_ref[2]).max())
 
 
 @pytest.mark.parametrize("k, k2", [(1e6, 1e-6), (1e-6, 1e6), (1e6, 1.0)])

@@ -17,8 +17,17 @@ above does (docs/methods/fafe.md). Γ does not enter: any Γ ≻ 0 keeps the cer
 
 The equality is imposed exactly: ``(P, F)`` is parametrised over a numerical basis of the
 subspace ``{Bᵀ P = F C}`` (:func:`equality_subspace`), so its residual is rounding only; it is
-re-checked (≤ :data:`EQUALITY_TOL` after normalising ``‖F‖₂ = 1``, else DesignError). cvxpy
+re-checked (componentwise relative residual ≤ :data:`EQUALITY_TOL`, else DesignError). cvxpy
 is imported inside the solve only.
+
+Units. The LMI is solved on the balanced model (:mod:`tsfault.model.scaling`:
+``Ã = D_x⁻¹ A D_x``, ``B̃ = D_x⁻¹ B D_u``, ``C̃ = D_y⁻¹ C D_x``), which is the same in any units
+of the states, inputs and outputs; the solution is mapped back exactly (``L = D_x L̃ D_y⁻¹``,
+``P = D_x⁻¹ P̃ D_x⁻¹``, ``F = D_u⁻¹ F̃ D_y⁻¹``: the blocks are congruent, ``Φ = T Φ̃ T`` with
+``T = diag(D_x⁻¹, D_u⁻¹)``) and re-checked in the plant's own units. ``(P, W_i, F)`` is defined
+up to a common factor; it is fixed by ``max_i ‖F C B_i‖₂ = 1`` (``F C B_1 = B_1ᵀ P B_1 ≻ 0``),
+which is units-free for one input: the fault loop ``−Γ F C B_i`` then has the rate ``Γ`` in
+1/s whatever the units (with several inputs in unlike units the scalar Γ still mixes them).
 """
 
 from __future__ import annotations
@@ -31,12 +40,20 @@ import numpy as np
 
 from tsfault._validate import freeze
 from tsfault._validate import positive as positive_number
-from tsfault.design.lmi import SOLVER, check_alpha, solve, sym, undetectable_modes
+from tsfault.design.lmi import (
+    SOLVER,
+    check_alpha,
+    scaled_max_eig,
+    solve,
+    sym,
+    undetectable_modes,
+)
 from tsfault.errors import DesignError, NotApplicableError
-from tsfault.model.scaling import equilibrate, relative_rank
+from tsfault.model.scaling import balance_model, equilibrate, relative_rank
 from tsfault.model.ts_model import TSModel
 
-#: Largest accepted residual of an equality constraint (``max |Bᵀ P − F C|``, normalised F).
+#: Largest accepted residual of an equality constraint, componentwise relative
+#: (:func:`equality_residual`: ``|Bᵀ P − F C|`` over ``|B|ᵀ |P| + |F| |C|``).
 EQUALITY_TOL = 1e-8
 #: Relative tolerance of the structure tests (ranks, input directions).
 STRUCTURE_TOL = 1e-9
@@ -218,9 +235,10 @@ def combine(theta, basis: np.ndarray):
 
 @dataclass(frozen=True, eq=False)
 class FafeDesign:
-    """A certified FAFE design: gains ``L_i`` (L, n, p), ``F`` (m, p) with ``‖F‖₂ = 1``, the
-    Lyapunov matrix ``P`` scaled with it, the block eigenvalues rebuilt in numpy (all < 0), the
-    equality residual, and the inputs of the blocks (``sigma``, ``alpha``, ``b``)."""
+    """A certified FAFE design: gains ``L_i`` (L, n, p), ``F`` (m, p) with
+    ``max_i ‖F C B_i‖₂ = 1``, the Lyapunov matrix ``P`` scaled with it, the block eigenvalues
+    rebuilt in numpy (all < 0), the equality residual, and the inputs of the blocks
+    (``sigma``, ``alpha``, ``b``)."""
 
     gains: np.ndarray
     F: np.ndarray
@@ -247,13 +265,14 @@ class FafeDesign:
                 f"FAFE design, status certified (solver {self.solver}: {self.solver_status})",
                 f"  sigma = {self.sigma:g}, decay rate of the e-block alpha = {self.alpha:g}",
                 f"  {gains}",
-                f"  F = {np.array2string(self.F, precision=6)} (normalised ||F|| = 1); "
+                f"  F = {np.array2string(self.F, precision=6)} (normalised max_i ||F C B_i|| "
+                "= 1); "
                 f"B_i = b_i B_1 with b = {np.array2string(self.b, precision=4)}",
-                f"  equality max|B_1^T P - F C| = {self.equality_residual:.2e} "
+                f"  equality B_1^T P = F C: relative residual {self.equality_residual:.2e} "
                 f"(<= {EQUALITY_TOL:g} required)",
-                "  largest re-checked eigenvalue of Phi_i: "
+                "  largest re-checked eigenvalue of Phi_i (unit-diagonal congruence): "
                 + ", ".join(f"{v:.3e}" for v in self.block_max_eig)
-                + " (< 0 required); lambda_min(P) = "
+                + " (< 0 required); lambda_min(P), unit diagonal = "
                 + f"{self.P_min_eig:.3e}",
                 "  max Re eig(A_i - L_i C) = " + f"{float(np.max(self.observer_eigs.real)):.4g}",
                 "  invariant zeros: "
@@ -290,13 +309,28 @@ def check_fafe(model: TSModel, gains, F, P, sigma: float, alpha: float) -> dict:
     b = input_direction(model)
     P = 0.5 * (np.asarray(P, float) + np.asarray(P, float).T)
     W = np.stack([P @ g for g in np.asarray(gains, float)])
-    blocks = fafe_blocks(model, P, W, np.asarray(F, float), b, sigma, alpha)
-    eig = np.array([np.linalg.eigvalsh(0.5 * (X + X.T))[-1] for X in blocks])
+    F = np.asarray(F, float)
+    blocks = fafe_blocks(model, P, W, F, b, sigma, alpha)
+    eig = np.array([scaled_max_eig(X) for X in blocks])
     resid = max(
-        float(np.max(np.abs(model.B[i].T @ P - b[i] * np.asarray(F) @ C)))
-        for i in range(model.n_rules)
+        equality_residual(model.B[i].T, P, b[i] * F, C) for i in range(model.n_rules)
     )
-    return {"blocks": eig, "P_min": float(np.linalg.eigvalsh(P)[0]), "residual": resid, "b": b}
+    return {"blocks": eig, "P_min": positive_definite_margin(P), "residual": resid, "b": b}
+
+
+def equality_residual(X, P, F, C) -> float:
+    """``max |X P − F C| / (|X| |P| + |F| |C|)`` (componentwise; 0 where both sides are exactly
+    0): the rounding of an exact equality, the same in any units."""
+    err = np.abs(X @ P - F @ C)
+    size = np.abs(X) @ np.abs(P) + np.abs(F) @ np.abs(C)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.where(size > 0, err / np.where(size > 0, size, 1.0), np.where(err > 0, np.inf, 0))
+    return float(np.max(rel)) if rel.size else 0.0
+
+
+def positive_definite_margin(P) -> float:
+    """``λ_min`` of ``P`` after the unit-diagonal congruence (> 0 iff ``P ≻ 0``; units-free)."""
+    return -scaled_max_eig(-np.asarray(P, float))
 
 
 def design_fafe(
@@ -328,7 +362,9 @@ def design_fafe(
             f"{slow:.4g}, which the equality B^T P = F C leaves in the error dynamics; choose "
             f"alpha < {slow:.4g}"
         )
-    C, B, b = output_matrix(model), model.B[0], input_direction(model)
+    sc = balance_model(model)
+    bal = sc.model(model)  # the LMI in balanced units (module docstring)
+    C, B, b = output_matrix(bal), bal.B[0], input_direction(bal)
     n, m, p, L = model.n_states, model.n_inputs, model.n_outputs, model.n_rules
     Pb, (Fb,) = equality_subspace(n, [(m, p)], lambda P, g: [B.T @ P - g[0] @ C])
     theta = cp.Variable(Pb.shape[0])
@@ -337,7 +373,7 @@ def design_fafe(
     kappa, s_max = cp.Variable(nonneg=True), cp.Variable(nonneg=True)
     eye = np.eye(n)
     cons = [sym(P) - eye >> 0, s_max * eye - sym(P) >> 0]
-    for X in fafe_blocks(model, P, W, F, b, sigma, alpha, mod=cp):
+    for X in fafe_blocks(bal, P, W, F, b, sigma, alpha, mod=cp):
         cons.append(-sym(X) - margin * np.eye(n + m) >> 0)
     for Wi in W:
         cons.append(sym(cp.bmat([[kappa * np.eye(p), Wi.T], [Wi, eye]])) >> 0)
@@ -352,14 +388,14 @@ def design_fafe(
             "alpha or margin, or another sigma"
         ) from None
     th = np.asarray(theta.value, float)
-    Pn, Fn = combine(th, Pb), combine(th, Fb)
-    Wn = np.stack([np.asarray(Wi.value, float) for Wi in W])
-    scale = float(np.linalg.norm(Fn, 2))
-    if not scale > 0:
-        raise DesignError(f"{name}: the solution has F = 0 (then B^T P = 0): not a design")
-    Pn, Fn, Wn = Pn / scale, Fn / scale, Wn / scale
-    gains = np.stack([np.linalg.solve(Pn, Wn[i]) for i in range(L)])
-    return certify_fafe(model, gains, Fn, Pn, sigma, alpha, name, status)
+    Pt = combine(th, Pb)
+    gains = sc.observer_gain(np.stack([np.linalg.solve(Pt, np.asarray(Wi.value, float))
+                                       for Wi in W]))  # fmt: skip
+    Pn, Fn = sc.lyapunov_matrix(Pt), sc.equality_gain(combine(th, Fb))
+    scale = stiffness(model, Fn)
+    if not (math.isfinite(scale) and scale > 0):
+        raise DesignError(f"{name}: the solution has F C B_1 = B_1^T P B_1 = 0: not a design")
+    return certify_fafe(model, gains, Fn / scale, Pn / scale, sigma, alpha, name, status)
 
 
 def certify_fafe(model, gains, F, P, sigma, alpha, name, status) -> FafeDesign:

@@ -42,6 +42,7 @@ __all__ = [
     "certified_decay",
     "closed_loop_eigs",
     "he",
+    "scaled_max_eig",
     "solve",
     "sym",
     "undetectable_modes",
@@ -89,6 +90,18 @@ def as_stacks(A_bar, C, K=None) -> tuple[np.ndarray, np.ndarray, np.ndarray | No
         if arr is not None and not np.all(np.isfinite(arr)):
             raise InvalidValueError(f"{label} has non-finite entries; expected finite numbers")
     return a, c, k
+
+
+def scaled_max_eig(X: np.ndarray) -> float:
+    """``λ_max(S X_s S)`` of the symmetric part ``X_s`` of ``X``, ``S = diag(|X_kk|^(-1/2))``
+    (``S_kk = 1`` where ``X_kk = 0``): a congruence, so the same inertia as ``X_s`` and the
+    same sign of ``λ_max``, but in units where the diagonal is ``±1``. A block of a plant in SI
+    units (entries from 1e-12 to 1e12 in the plant's coordinates) then keeps its small
+    eigenvalues above the rounding of its large ones: the sign test is units-free."""
+    Xs = 0.5 * (np.asarray(X, dtype=float) + np.asarray(X, dtype=float).T)
+    d = np.abs(np.diag(Xs))
+    s = np.where(d > 0, 1.0 / np.sqrt(np.where(d > 0, d, 1.0)), 1.0)
+    return float(np.linalg.eigvalsh(Xs * np.outer(s, s))[-1])
 
 
 def closed_loop_eigs(A_bar: np.ndarray, C: np.ndarray, K: np.ndarray) -> np.ndarray:

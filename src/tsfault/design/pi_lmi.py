@@ -26,7 +26,10 @@ misses). With ``W_i = P L_i`` and ``Φ_ij = He(P Ā_i − W_i C̄_j) + 2 α P``,
   error matrix in ``|s| ≤ r``. Without it the robust optimum lies at unbounded gains.
 
 Every strict ``≺ 0`` is ``≼ −margin I`` in the solver's coordinates. Rescaling before solving
-(:func:`_solve_scaled`): time by ``ω₀``, each state by ``ω₀`` to the power of its distance
+(:func:`_solve_scaled`): first the units-free balancing of ``(Ā_i, C̄_i)``
+(:func:`tsfault.model.scaling.balance`: states ``D_x``, outputs ``D_y``; the same solver input
+in any units of the plant's states, inputs and outputs, so the same gains once mapped back),
+then time by ``ω₀``, each state by ``ω₀`` to the power of its distance
 from the outputs (:func:`scaling`), then the congruence ``T₂`` that makes the Lyapunov matrix
 of a Kalman-type observer of the mean model the identity (:func:`nominal_transform`); exact, so
 ``γ`` and ``α`` keep their meaning, but Clarabel's answers become reliable on the robot (in raw
@@ -44,8 +47,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tsfault.design.lmi import SOLVER, check_alpha, solve, sym
+from tsfault.design.lmi import SOLVER, check_alpha, scaled_max_eig, solve, sym
 from tsfault.errors import DesignError, InvalidValueError, ShapeError
+from tsfault.model.scaling import balance
 
 __all__ = ["PIDesignResult", "check_pi_blocks", "design_pi_gains", "scaling"]
 
@@ -120,7 +124,8 @@ def _pairs(Cb: np.ndarray) -> list[tuple[int, int]]:
 
 
 def check_pi_blocks(P, Ab, Cb, K, alpha, *, Nb=None, Cf=None, gamma=None, rate=None):
-    """Largest eigenvalues (L, L) of the rebuilt blocks in numpy: ``Φ_ii`` (or the robust
+    """Largest eigenvalues (L, L) of the rebuilt blocks in numpy, each after its unit-diagonal
+    congruence (:func:`~tsfault.design.lmi.scaled_max_eig`: the same sign): ``Φ_ii`` (or the robust
     ``[[Φ_ii + C_fᵀC_f, P N̄], [∗, −γ² I]]``) on the diagonal, the pair sums off it (NaN where a
     pair is not required); with ``rate`` also the pole-disk blocks
     ``[[−r P, P M], [∗, −r P]]`` (the larger of the two per entry)."""
@@ -138,10 +143,10 @@ def check_pi_blocks(P, Ab, Cb, K, alpha, *, Nb=None, Cf=None, gamma=None, rate=N
             blk = np.block(
                 [[blk + k * Cf.T @ Cf, k * PN], [k * PN.T, -k * gamma**2 * np.eye(Nb.shape[1])]]
             )
-        ev = float(np.linalg.eigvalsh(0.5 * (blk + blk.T))[-1])
+        ev = scaled_max_eig(blk)  # the sign of λ_max, units-free (lmi.scaled_max_eig)
         if rate is not None:
             disk = np.block([[-k * rate * Ps, X], [X.T, -k * rate * Ps]])
-            ev = max(ev, float(np.linalg.eigvalsh(0.5 * (disk + disk.T))[-1]))
+            ev = max(ev, scaled_max_eig(disk))
         out[i, j] = out[j, i] = ev
     return out
 
@@ -318,17 +323,19 @@ def nominal_transform(Abs, Cbs, alpha_s: float) -> np.ndarray:
 def _solve_scaled(Ab, Cb, a: float, w0: float, spec: _Spec):
     """Rescale, solve, map back: ``(P, L_i, γ or None, status)``.
 
-    ``x̄ = T x̄_s``, ``t = t_s / ω₀`` with ``T = diag(D) T₂`` (:func:`scaling`, then
-    :func:`nominal_transform`): ``Ā_s = T⁻¹ Ā T / ω₀``, ``C̄_s = C̄ T``, ``α_s = α / ω₀``,
+    ``x̄ = T x̄_s``, ``t = t_s / ω₀``, ``y = D_y y_s`` with ``T = diag(D_x D) T₂`` (the balancing
+    ``D_x``, ``D_y``, then :func:`scaling` and :func:`nominal_transform`):
+    ``Ā_s = T⁻¹ Ā T / ω₀``, ``C̄_s = D_y⁻¹ C̄ T``, ``α_s = α / ω₀``,
     ``N̄_s = T⁻¹ N̄ / √ω₀``, ``C_f,s = C_f T / √ω₀`` (the same γ, the performance channels
     then normalised to unit norm); back: ``P = T⁻ᵀ P_s T⁻¹``, ``L = ω₀ T L_s``."""
-    D = scaling(Ab, Cb, w0)
-    Abs = Ab * (D[None, None, :] / D[None, :, None]) / w0
-    Cbs = Cb * D[None, None, :]
+    bal = balance(Ab, None, Cb)  # units first: x̄ = D_x x̄_b, y = D_y y_b
+    D = scaling(bal.A(Ab), bal.C(Cb), w0)
+    Abs = bal.A(Ab) * (D[None, None, :] / D[None, :, None]) / w0
+    Cbs = bal.C(Cb) * D[None, None, :]
     T2 = nominal_transform(Abs, Cbs, a / w0)
     Abs = np.einsum("ab,lbc,cd->lad", np.linalg.inv(T2), Abs, T2)
     Cbs = Cbs @ T2
-    T = np.diag(D) @ T2
+    T = np.diag(bal.x * D) @ T2
     Ti = np.linalg.inv(T)
     Nbs = Ti @ spec.Nb / math.sqrt(w0)
     Cfs = spec.Cf @ T / math.sqrt(w0)
@@ -340,11 +347,17 @@ def _solve_scaled(Ab, Cb, a: float, w0: float, spec: _Spec):
                                 f"{spec.name} at alpha = {a:g}")  # fmt: skip
     P = Ti.T @ Ps @ Ti
     P = 0.5 * (P + P.T)
-    K = w0 * np.einsum("ab,lbc->lac", T, Ks)
+    K = w0 * np.einsum("ab,lbc->lac", T, Ks) / bal.y[None, None, :]
     if g2 is None:
         return P, K, None, status
     # the scaled LMI holds for (P_s, γ_s) iff the unnormalised one holds for (cn² P_s, γ)
     return cn**2 * P, K, cn * nn * math.sqrt(g2), status
+
+
+def state_scaling(Ab, Cb, w0: float) -> np.ndarray:
+    """The diagonal part ``D_x D`` of the solve's state change (:func:`_solve_scaled`)."""
+    bal = balance(Ab, None, Cb)
+    return bal.x * scaling(bal.A(Ab), bal.C(Cb), w0)
 
 
 def _frozen(arr) -> np.ndarray:
@@ -358,7 +371,7 @@ def _certify(P, K, Ab, Cb, a, alpha0, gamma, spec: _Spec, refused, w0, status):
     L, name = Ab.shape[0], spec.name
     gam = None if gamma is None else gamma * (1.0 + 1e-9)
     blocks = check_pi_blocks(P, Ab, Cb, K, a, Nb=spec.Nb, Cf=spec.Cf, gamma=gam, rate=spec.rate)
-    p_min = float(np.linalg.eigvalsh(P)[0])
+    p_min = -scaled_max_eig(-P)
     worst = float(np.nanmax(blocks))
     if not (np.all(np.isfinite(K)) and worst < 0.0 and p_min > 0.0):
         raise DesignError(
@@ -397,7 +410,7 @@ def _certify(P, K, Ab, Cb, a, alpha0, gamma, spec: _Spec, refused, w0, status):
         closed_loop_eigs=_frozen(eigs),
         gain_norms=_frozen(norms),
         refused=tuple(refused),
-        scale=_frozen(scaling(Ab, Cb, w0)),
+        scale=_frozen(state_scaling(Ab, Cb, w0)),
         omega0=w0,
         solver=SOLVER,
         solver_status=status,

@@ -11,8 +11,12 @@ has ``2 eᵀ P B_i (ν − f) = 2 sᵀ (ν − f)`` summed with ``s = F(z) e_y``
 the injection ``ν = −ρ s / (‖s‖ + δ)`` makes it ``≤ −2‖s‖ (ρ ‖s‖/(‖s‖ + δ) − ‖f‖)``.
 
 As in :mod:`tsfault.design.fafe_lmi`, ``(P, F_1, …, F_L)`` is parametrised over a basis of
-the equality subspace (exact to rounding), normalised to ``‖F_1‖₂ = 1`` and re-checked in
-numpy (residual ≤ :data:`~tsfault.design.fafe_lmi.EQUALITY_TOL`, every block < 0, P ≻ 0).
+the equality subspace (exact to rounding), solved on the balanced model and mapped back to the
+plant's units (``L = D_x L̃ D_y⁻¹``, ``P = D_x⁻¹ P̃ D_x⁻¹``, ``F_i = D_u⁻¹ F̃_i D_y⁻¹``),
+normalised to ``max_i ‖F_i C B_i‖₂ = 1`` (``F_i C B_i = B_iᵀ P B_i ≻ 0``; for one input
+``s = F(z) e_y`` is then in the fault's units, like ``ρ`` and ``δ``, whatever the units of the
+states and outputs) and re-checked in numpy in the plant's units (componentwise relative
+residual ≤ :data:`~tsfault.design.fafe_lmi.EQUALITY_TOL`, every block < 0, P ≻ 0).
 """
 
 from __future__ import annotations
@@ -26,15 +30,18 @@ from tsfault._validate import positive as positive_number
 from tsfault.design.fafe_lmi import (
     EQUALITY_TOL,
     combine,
+    equality_residual,
     equality_subspace,
     minimum_phase_reason,
     output_matrix,
+    positive_definite_margin,
     relative_degree_reason,
     slowest_zero_rate,
     zeros_by_rule,
 )
-from tsfault.design.lmi import SOLVER, check_alpha, solve, sym
+from tsfault.design.lmi import SOLVER, check_alpha, scaled_max_eig, solve, sym
 from tsfault.errors import DesignError, NotApplicableError
+from tsfault.model.scaling import balance_model
 from tsfault.model.ts_model import TSModel
 
 
@@ -48,7 +55,8 @@ def smo_eoi_reason(model: TSModel) -> str | None:
 
 @dataclass(frozen=True, eq=False)
 class SmoEoiDesign:
-    """A certified design: gains ``L_i`` (L, n, p), ``F_i`` (L, m, p) with ``‖F_1‖₂ = 1``,
+    """A certified design: gains ``L_i`` (L, n, p), ``F_i`` (L, m, p) with
+    ``max_i ‖F_i C B_i‖₂ = 1``,
     ``P``, the numpy block eigenvalues (< 0), the equality residual and the zeros."""
 
     gains: np.ndarray
@@ -76,12 +84,13 @@ class SmoEoiDesign:
             [
                 f"SMO-EOI design, status certified (solver {self.solver}: {self.solver_status})",
                 f"  decay rate alpha = {self.alpha:g}; {gains}",
-                f"  {fs} (normalised ||F_1|| = 1)",
-                f"  equality max|P B_i - C^T F_i^T| = {self.equality_residual:.2e} "
+                f"  {fs} (normalised max_i ||F_i C B_i|| = 1)",
+                f"  equality P B_i = C^T F_i^T: relative residual {self.equality_residual:.2e} "
                 f"(<= {EQUALITY_TOL:g} required)",
-                "  largest re-checked eigenvalue of He(P A_i - W_i C) + 2 alpha P: "
+                "  largest re-checked eigenvalue of He(P A_i - W_i C) + 2 alpha P (unit-diagonal "
+                "congruence): "
                 + ", ".join(f"{v:.3e}" for v in self.block_max_eig)
-                + f" (< 0 required); lambda_min(P) = {self.P_min_eig:.3e}",
+                + f" (< 0 required); lambda_min(P), unit diagonal = {self.P_min_eig:.3e}",
                 "  max Re eig(A_i - L_i C) = " + f"{float(np.max(self.observer_eigs.real)):.4g}",
             ]
         )
@@ -96,9 +105,9 @@ def check_smo_eoi(model: TSModel, gains, F, P, alpha: float) -> dict:
     for i in range(model.n_rules):
         X = P @ (model.A[i] - gains[i] @ C)
         blk = X + X.T + 2.0 * alpha * P
-        eig.append(np.linalg.eigvalsh(0.5 * (blk + blk.T))[-1])
-        resid = max(resid, float(np.max(np.abs(P @ model.B[i] - C.T @ F[i].T))))
-    return {"blocks": np.array(eig), "P_min": float(np.linalg.eigvalsh(P)[0]), "residual": resid}
+        eig.append(scaled_max_eig(blk))
+        resid = max(resid, equality_residual(model.B[i].T, P, F[i], C))  # (P B_i − Cᵀ F_iᵀ)ᵀ
+    return {"blocks": np.array(eig), "P_min": positive_definite_margin(P), "residual": resid}
 
 
 def design_smo_eoi(
@@ -127,10 +136,12 @@ def design_smo_eoi(
             f"{slow:.4g} (the equality P B_i = C^T F_i^T leaves the zeros in the error "
             f"dynamics); choose alpha < {slow:.4g}"
         )
-    C = output_matrix(model)
+    sc = balance_model(model)
+    bal = sc.model(model)  # the LMI in balanced units (module docstring)
+    C = output_matrix(bal)
     n, m, p, L = model.n_states, model.n_inputs, model.n_outputs, model.n_rules
     Pb, Fb = equality_subspace(
-        n, [(m, p)] * L, lambda P, g: [P @ model.B[i] - C.T @ g[i].T for i in range(L)]
+        n, [(m, p)] * L, lambda P, g: [P @ bal.B[i] - C.T @ g[i].T for i in range(L)]
     )
     theta = cp.Variable(Pb.shape[0])
     P = combine(theta, Pb)
@@ -139,7 +150,7 @@ def design_smo_eoi(
     eye = np.eye(n)
     cons = [sym(P) - eye >> 0, s_max * eye - sym(P) >> 0]
     for i in range(L):
-        X = P @ model.A[i] - W[i] @ C
+        X = P @ bal.A[i] - W[i] @ C
         cons.append(-sym(X + X.T + 2.0 * alpha * P) - margin * eye >> 0)
         cons.append(sym(cp.bmat([[kappa * np.eye(p), W[i].T], [W[i], eye]])) >> 0)
     if max_gain_norm is not None:
@@ -153,14 +164,16 @@ def design_smo_eoi(
             "2 alpha P negative definite: try a smaller alpha or margin"
         ) from None
     th = np.asarray(theta.value, float)
-    Pn = combine(th, Pb)
-    Fn = np.stack([combine(th, f) for f in Fb])
-    Wn = np.stack([np.asarray(Wi.value, float) for Wi in W])
-    scale = float(np.linalg.norm(Fn[0], 2))
-    if not scale > 0:
-        raise DesignError(f"{name}: the solution has F_1 = 0 (then P B_1 = 0): not a design")
-    Pn, Fn, Wn = Pn / scale, Fn / scale, Wn / scale
-    gains = np.stack([np.linalg.solve(Pn, Wn[i]) for i in range(L)])
+    Pt = combine(th, Pb)
+    gains = sc.observer_gain(np.stack([np.linalg.solve(Pt, np.asarray(Wi.value, float))
+                                       for Wi in W]))  # fmt: skip
+    Pn = sc.lyapunov_matrix(Pt)
+    Fn = sc.equality_gain(np.stack([combine(th, f) for f in Fb]))
+    scale = loop_gain(model, Fn)
+    if not (np.isfinite(scale) and scale > 0):
+        raise DesignError(f"{name}: the solution has F_i C B_i = B_i^T P B_i = 0: not a design")
+    Pn, Fn = Pn / scale, Fn / scale
+    C = output_matrix(model)
     chk = check_smo_eoi(model, gains, Fn, Pn, alpha)
     if not (np.all(chk["blocks"] < 0) and chk["P_min"] > 0 and np.all(np.isfinite(gains))) or (
         chk["residual"] > EQUALITY_TOL
@@ -188,13 +201,18 @@ def design_smo_eoi(
     )
 
 
-def chatter_ratio(model: TSModel, F, rho: float, delta: float, dt: float) -> float:
-    """``dt · ρ · max_i ‖F_i‖₂ ‖C B_i‖₂ / δ``: inside the boundary layer the injection is a
-    gain ``ρ/δ`` on ``F(z) e_y``, so explicit Euler chatters unless this is < 2."""
+def loop_gain(model: TSModel, F) -> float:
+    """``max_i ‖F_i C B_i‖₂`` (``F`` (L, m, p) or (m, p)): the gain from the injection ``ν`` to
+    ``s = F_i e_y`` through ``e_y' = C B_i ν + …``."""
     C = output_matrix(model)
     F = np.asarray(F, float)
-    worst = max(
-        float(np.linalg.norm(F[i], 2) * np.linalg.norm(C @ model.B[i], 2))
-        for i in range(model.n_rules)
-    )
-    return dt * rho * worst / delta
+    F = np.repeat(F[None], model.n_rules, axis=0) if F.ndim == 2 else F
+    return max(float(np.linalg.norm(F[i] @ C @ model.B[i], 2)) for i in range(model.n_rules))
+
+
+def chatter_ratio(model: TSModel, F, rho: float, delta: float, dt: float) -> float:
+    """``dt · ρ · max_i ‖F_i C B_i‖₂ / δ``: inside the boundary layer the injection is a
+    gain ``ρ/δ`` on ``s = F(z) e_y``, whose fast loop is ``s' ≈ −(ρ/δ) F_i C B_i s``, so
+    explicit Euler chatters unless this is < 2. (``‖F_i C B_i‖``, not ``‖F_i‖ ‖C B_i‖``:
+    the loop's gain, the same in any units of the outputs; for one output they are equal.)"""
+    return dt * rho * loop_gain(model, F) / delta

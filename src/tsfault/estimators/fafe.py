@@ -15,7 +15,8 @@ with the estimator states ``[x̂ (n), ζ = ∫ e_y (p), e_y(0) (p, held: derivat
 ``e_y(0)`` is set by :meth:`initial_state` from ``x̂(0)`` and the noise-free ``h(x(0))``.
 
 Gains ``L_i``, ``F`` from :func:`tsfault.design.fafe_lmi.design_fafe` (``Bᵀ P = F C``,
-``‖F‖₂ = 1``). Explicit integration: the fault loop has a mode near ``−Γ F C B_i``; a build
+``max_i ‖F C B_i‖₂ = 1``, so that the default Γ is a rate in 1/s whatever the units).
+Explicit integration: the fault loop has a mode near ``−Γ F C B_i``; a build
 with ``dt · Γ · max_i ‖F C B_i‖ ≥ 2`` (``dt`` the step the estimator is built for, default
 1e-4 = the scenario default) is refused with InvalidValueError, and :meth:`check_step`
 gives the same refusal for a run's actual step and method (docs/methods/fafe.md).

@@ -11,9 +11,9 @@ injection ``ν = −ρ F(z) e_y / (‖F(z) e_y‖ + δ)``, ``F(z) = Σ h_i F_i``
 ``f̂ = ν`` (the equivalent output injection; the smoothing ``δ`` is its low-pass).
 
 Gains ``L_i``, ``F_i`` from :func:`tsfault.design.smo_eoi_lmi.design_smo_eoi`
-(``P B_i = Cᵀ F_iᵀ``, ``‖F_1‖₂ = 1``). Inside the boundary layer ``ν`` is a gain ``ρ/δ`` on
-``F(z) e_y``: with ``dt · ρ · max_i ‖F_i‖ ‖C B_i‖ / δ ≥ 2`` (``dt`` the step the estimator is
-built for) explicit Euler chatters, and building it emits a :class:`ChatterWarning`;
+(``P B_i = Cᵀ F_iᵀ``, ``max_i ‖F_i C B_i‖₂ = 1``). Inside the boundary layer ``ν`` is a gain
+``ρ/δ`` on ``F(z) e_y``: with ``dt · ρ · max_i ‖F_i C B_i‖ / δ ≥ 2`` (``dt`` the step the
+estimator is built for) explicit Euler chatters, and building it emits a :class:`ChatterWarning`;
 :meth:`check_step` gives the warning for a run's actual step and method
 (docs/methods/smo-eoi.md).
 """
@@ -125,7 +125,7 @@ class EquivalentInjectionObserver(Estimator):
     def default(cls, plant, model, scenario):
         """LMI design at the largest certified α <= ``default_alpha_zero`` (the back-off
         search); ρ = 30 and
-        δ = max(1e-2, dt · ρ · max_i ‖F_i‖ ‖C B_i‖) (chattering ratio ≤ 1 at the scenario's
+        δ = max(1e-2, dt · ρ · max_i ‖F_i C B_i‖) (chattering ratio ≤ 1 at the scenario's
         step); nonlinear form, premises measured."""
         reason = cls.applies_to(plant, model)
         if reason is not None:
@@ -161,7 +161,7 @@ class EquivalentInjectionObserver(Estimator):
         if not k < 2.0:
             warnings.warn(
                 f"SMO-EOI with rho = {self.rho:g}, delta = {self.delta:g}, dt = {self.dt:g}: "
-                f"dt·ρ·max_i ||F_i|| ||C B_i|| / δ = {k:.4g} >= 2, so fixed-step explicit "
+                f"dt·ρ·max_i ||F_i C B_i|| / δ = {k:.4g} >= 2, so fixed-step explicit "
                 f"integration chatters in the boundary layer; use delta >= "
                 f"{self.delta * k / 2.0:.4g}, a smaller rho or a smaller step (and set dt to it)",
                 ChatterWarning,
@@ -169,7 +169,7 @@ class EquivalentInjectionObserver(Estimator):
             )
 
     def chatter_ratio(self) -> float:
-        """``dt · ρ · max_i ‖F_i‖ ‖C B_i‖ / δ`` (explicit Euler needs < 2)."""
+        """``dt · ρ · max_i ‖F_i C B_i‖ / δ`` (explicit Euler needs < 2)."""
         from tsfault.design.smo_eoi_lmi import chatter_ratio
 
         return chatter_ratio(self.model, self.F, self.rho, self.delta, self.dt)
@@ -186,7 +186,7 @@ class EquivalentInjectionObserver(Estimator):
         if limit is None or k < limit:
             return None, None
         return None, (
-            f"SMO-EOI with rho = {self.rho:g}, delta = {self.delta:g}: dt·ρ·max_i ||F_i|| "
+            f"SMO-EOI with rho = {self.rho:g}, delta = {self.delta:g}: dt·ρ·max_i ||F_i C B_i|| "
             f"||C B_i|| / δ = {k:.4g} >= {limit:.4g} at dt = {dt:g} ({method}): the injection "
             f"chatters in the boundary layer; use delta >= {self.delta * k / limit:.4g}"
         )
@@ -208,7 +208,7 @@ class EquivalentInjectionObserver(Estimator):
         k = self.chatter_ratio()
         lines.append(
             f"  {self.form} form; rho = {self.rho:g}, delta = {self.delta:g}; max Re eig(A_i - "
-            f"L_i C) = {eig:.4g}; chattering check dt·ρ·max||F_i|| ||C B_i||/δ = {k:.3g} "
+            f"L_i C) = {eig:.4g}; chattering check dt·ρ·max||F_i C B_i||/δ = {k:.3g} "
             f"{'<' if k < 2 else '>='} 2 at dt = {self.dt:g}"
         )
         return "\n".join(lines)

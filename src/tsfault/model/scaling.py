@@ -22,7 +22,7 @@ to a constant on each connected block of the sparsity graph, which changes no en
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -62,6 +62,20 @@ class Scaling:
     def state_matrix(self, P_tilde) -> np.ndarray:
         """Physical covariance ``P = D_x P̃ D_x`` of a balanced one."""
         return np.asarray(P_tilde, dtype=float) * np.outer(self.x, self.x)
+
+    def lyapunov_matrix(self, P_tilde) -> np.ndarray:
+        """Physical ``P = D_x⁻¹ P̃ D_x⁻¹`` of a balanced Lyapunov matrix (``eᵀ P e = ẽᵀ P̃ ẽ``)."""
+        return np.asarray(P_tilde, dtype=float) / np.outer(self.x, self.x)
+
+    def equality_gain(self, F_tilde) -> np.ndarray:
+        """Physical ``F = D_u⁻¹ F̃ D_y⁻¹`` (m, p) or a stack (L, m, p) of a balanced ``F̃`` in an
+        equality ``B̃ᵀ P̃ = F̃ C̃``: then ``Bᵀ P = F C`` with :meth:`lyapunov_matrix`'s ``P``."""
+        return np.asarray(F_tilde, dtype=float) / np.multiply.outer(self.u, self.y)
+
+    def model(self, model):
+        """The T–S model ``model`` in balanced units: ``(Ã_i, B̃_i, C̃_i)``, ``ã_i = D_x⁻¹ a_i``."""
+        return replace(model, A=self.A(model.A), B=self.B(model.B), C=self.C(model.C),
+                       affine=np.asarray(model.affine, dtype=float) / self.x[None, :])  # fmt: skip
 
     def state_weight(self, W) -> np.ndarray:
         """Balanced ``W̃ = D_x⁻¹ W D_x⁻¹`` of a physical state covariance or intensity ``W``."""
