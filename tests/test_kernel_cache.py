@@ -116,3 +116,55 @@ def test_two_processes_that_need_one_kernel_at_once_compile_it_once(tmp_path):
     go.touch()
     misses = sorted(int(p.communicate(timeout=120)[0].split()[-1]) for p in procs)
     assert misses == [0, 1]  # one compiled; the other waited and loaded its machine code
+
+
+ARRAY_SOURCE = """import math
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def run(x, n):
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = math.sin(x * i)
+    return out
+"""
+
+_CHILD = """
+import json, sys
+import numpy as np
+from tsfault.sim import kernel_cache
+out = kernel_cache.load(sys.argv[1], []).run(0.25, 5)
+print(json.dumps({"out": [float(v).hex() for v in out], "stats": kernel_cache.stats(),
+                  "registries": "numba.np.arraymath" in sys.modules}))
+"""
+
+
+def _child(tmp_path, light: str) -> dict:
+    import json
+    import os
+    import subprocess
+
+    import tsfault
+
+    src = os.path.dirname(os.path.dirname(tsfault.__file__))  # this tsfault, in the child too
+    env = dict(os.environ, TSFAULT_CACHE_DIR=str(tmp_path), TSFAULT_NUMBA_LIGHT_LOAD=light)
+    env["PYTHONPATH"] = os.pathsep.join([src, env.get("PYTHONPATH", "")])
+    done = subprocess.run(
+        [sys.executable, "-c", _CHILD, ARRAY_SOURCE], env=env, capture_output=True, text=True,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout)
+
+
+def test_a_cached_kernel_loads_without_numba_registries_and_gives_the_same_numbers(tmp_path):
+    first = _child(tmp_path, "1")  # compiles and caches
+    assert first["stats"]["compiled"] == 1 and first["stats"]["loaded"] == 0
+    assert first["stats"]["compile_s"] > 0
+    light = _child(tmp_path, "1")
+    full = _child(tmp_path, "0")  # numba's own loading
+    assert light["stats"] == {"loaded": 1, "compiled": 0, "compile_s": 0.0}
+    assert not light["registries"]  # the ~1 s numba's refresh spends is not spent
+    assert full["registries"]
+    assert light["out"] == full["out"] == first["out"]  # bit for bit
