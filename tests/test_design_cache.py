@@ -184,9 +184,9 @@ def test_key_names_the_installed_cvxpy_distribution():
 
     import cvxpy
 
-    from tsfault.design import cache
+    from tsfault.cache import store
 
-    name, version = cache._version(("cvxpy", "cvxpy-base")).split(" ")
+    name, version = store.version(("cvxpy", "cvxpy-base")).split(" ")
     assert name in {"cvxpy", "cvxpy-base"}
     assert version == metadata.version(name) == cvxpy.__version__
-    assert cache._version(("no-such-distribution-xyz",)) == "absent"
+    assert store.version(("no-such-distribution-xyz",)) == "absent"

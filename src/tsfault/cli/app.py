@@ -16,6 +16,7 @@ import traceback
 from tsfault import __version__
 from tsfault.cli import (
     bench,
+    cache,
     cases,
     design,
     detect,
@@ -38,7 +39,9 @@ from tsfault.symbolic.budget import symbolic_budget
 
 #: The command modules, in the order of ``tsfault --help``: each registers its parsers
 #: (``register``) and names the examples of each command's ``--help`` (``EXAMPLES``).
-COMMANDS = (cases, schema, simulate, estimate, design, studies, bench, tune, detect, reproduce)
+COMMANDS = (
+    cases, schema, simulate, estimate, design, studies, bench, tune, detect, reproduce, cache,
+)
 
 #: Examples shown at the end of each command's ``--help``.
 EXAMPLES: dict[str, tuple[str, ...]] = {k: v for m in COMMANDS for k, v in m.EXAMPLES.items()}

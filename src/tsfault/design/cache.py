@@ -18,7 +18,7 @@ The folder is ``$TSFAULT_CACHE_DIR/designs`` if ``TSFAULT_CACHE_DIR`` is set (th
 kernels live in ``$TSFAULT_CACHE_DIR`` itself, :mod:`tsfault.sim.kernel_cache`), else
 ``$XDG_CACHE_HOME/tsfault/designs``, else ``~/.cache/tsfault/designs`` (next to
 ``.../tsfault/kernels``). ``TSFAULT_DESIGN_CACHE=0`` (or ``off``, ``no``, ``false``) turns the
-cache off. Files appear whole (temporary name, then :func:`os.replace`).
+cache off. Files appear whole (:func:`tsfault.cache.store.write_entry`).
 """
 
 from __future__ import annotations
@@ -26,15 +26,12 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-import os
-import sys
-import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from tsfault.files import atomic_path
+from tsfault.cache import store as entries
 
 __all__ = ["cache_dir", "design_key", "enabled", "load", "store"]
 
@@ -44,41 +41,24 @@ FORMAT = 1
 #: Modules whose source is part of the key (the design code).
 _SOURCES = ("lmi.py", "observer_gains.py", "cache.py")
 
-#: Distributions whose versions are part of the key; for a tuple, the first one installed
-#: (``cvxpy`` is installed either as ``cvxpy`` or, without its bundled solvers, ``cvxpy-base``).
+#: Distributions whose versions are part of the key (:func:`tsfault.cache.store.version`).
 _DISTRIBUTIONS = (("cvxpy", "cvxpy-base"), "clarabel", "scipy", "numpy")
 
 
 def cache_dir() -> Path:
     """The folder of stored designs (see the module docstring)."""
-    env = os.environ.get("TSFAULT_CACHE_DIR")
-    if env:
-        return Path(env) / "designs"
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "tsfault" / "designs"
+    return entries.folder("designs")
 
 
 def enabled() -> bool:
     """False if ``TSFAULT_DESIGN_CACHE`` is ``0``, ``off``, ``no`` or ``false``."""
-    value = os.environ.get("TSFAULT_DESIGN_CACHE", "").strip().lower()
-    return value not in {"0", "off", "no", "false"}
-
-
-def _version(dists: str | tuple[str, ...]) -> str:
-    """``"name version"`` of the first of ``dists`` that is installed, else ``"absent"``."""
-    from importlib import metadata
-
-    for dist in (dists,) if isinstance(dists, str) else dists:
-        try:
-            return f"{dist} {metadata.version(dist)}"
-        except metadata.PackageNotFoundError:
-            continue
-    return "absent"
+    return entries.enabled("design")
 
 
 @functools.lru_cache(maxsize=1)
 def _fingerprint() -> str:
     import platform
+    import sys
 
     from tsfault import __version__
     from tsfault.design.lmi import SOLVER
@@ -86,7 +66,7 @@ def _fingerprint() -> str:
     h = hashlib.sha256(f"format {FORMAT}; solver {SOLVER}; tsfault {__version__}".encode())
     h.update(f"; {sys.platform} {platform.machine()}".encode())
     for dist in _DISTRIBUTIONS:
-        h.update(f"; {_version(dist)}".encode())
+        h.update(f"; {entries.version(dist)}".encode())
     here = Path(__file__).resolve().parent
     for name in _SOURCES:
         h.update(name.encode())
@@ -129,38 +109,32 @@ def load(
     inputs = _inputs(arrays)
     canonical = _canonical(options)
     key = design_key(kind, inputs, options)
-    path = _path(kind, key)
     try:
-        with path.open("rb") as fh, np.load(fh, allow_pickle=False) as z:
-            meta = json.loads(str(z["meta"][()]))
-            if not (
-                isinstance(meta, dict)
-                and meta.get("format") == FORMAT
-                and meta.get("kind") == kind
-                and meta.get("key") == key
-                and meta.get("options") == canonical
-            ):
-                return None
-            for name, arr in inputs.items():
-                stored = z[f"in_{name}"]
-                if (
-                    stored.dtype != np.float64
-                    or stored.shape != arr.shape
-                    or stored.tobytes() != arr.tobytes()
-                ):
-                    return None
-            out = {}
-            for name in meta["outputs"]:
-                value = z[f"out_{name}"]
-                if value.dtype != np.float64:
-                    return None
-                out[name] = np.array(value)
-            scalars = meta["scalars"]
-            if not isinstance(scalars, dict):
-                return None
-            return out, scalars
-    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile):
+        meta, stored = entries.read_entry(_path(kind, key))
+    except entries.EntryError:
         return None
+    if not (
+        meta.get("format") == FORMAT
+        and meta.get("kind") == kind
+        and meta.get("key") == key
+        and meta.get("options") == canonical
+        and isinstance(meta.get("scalars"), dict)
+        and isinstance(meta.get("outputs"), list)
+    ):
+        return None
+    for name, arr in inputs.items():
+        have = stored.get(f"in_{name}")
+        if have is None or have.dtype != np.float64 or have.shape != arr.shape:
+            return None
+        if have.tobytes() != arr.tobytes():
+            return None
+    out = {}
+    for name in meta["outputs"]:
+        value = stored.get(f"out_{name}")
+        if value is None or value.dtype != np.float64:
+            return None
+        out[name] = value
+    return out, meta["scalars"]
 
 
 def store(
@@ -184,13 +158,6 @@ def store(
         "outputs": sorted(outputs),
         "scalars": scalars,
     }
-    content = {"meta": np.array(json.dumps(meta, sort_keys=True, allow_nan=False))}
-    content.update({f"in_{k}": v for k, v in inputs.items()})
+    content = {f"in_{k}": v for k, v in inputs.items()}
     content.update({f"out_{k}": np.asarray(v, dtype=np.float64) for k, v in outputs.items()})
-    path = _path(kind, key)
-    try:
-        with atomic_path(path) as tmp, open(tmp, "xb") as fh:
-            np.savez(fh, **content)
-    except OSError:  # an unwritable cache only costs the design next time
-        return None
-    return path
+    return entries.write_entry(_path(kind, key), meta, content)

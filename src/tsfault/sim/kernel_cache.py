@@ -51,6 +51,7 @@ import numba
 from numba.core import event
 from numba.core.dispatcher import Dispatcher
 
+from tsfault.cache import store
 from tsfault.files import atomic_write
 
 _LOADED: dict[str, ModuleType] = {}
@@ -58,11 +59,8 @@ _LOCK = threading.Lock()
 
 
 def cache_dir() -> Path:
-    env = os.environ.get("TSFAULT_CACHE_DIR")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "tsfault" / "kernels"
+    """The folder of the kernels (:func:`tsfault.cache.store.folder`)."""
+    return store.folder("kernels")
 
 
 def _fingerprint(modules: list[str]) -> str:
