@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -298,3 +299,44 @@ def as_profile(
             f"the plant has {n_channels} {inputs}(s)"
         )
     return profile
+
+
+class Signals(NamedTuple):
+    """The kernel's signals: fault terms (kinds, channels, parameters, see
+    :meth:`FaultProfile.arrays`), held process and measurement noise with their sample times,
+    and recorded data (start time, spacing, ``u`` (n_d, m), ``y`` (n_d, p), ``x`` (n_d, n))."""
+
+    FK: np.ndarray
+    FC: np.ndarray
+    FP: np.ndarray
+    W: np.ndarray
+    V: np.ndarray
+    dt_w: float
+    dt_v: float
+    d_t0: float = 0.0
+    d_dt: float = 1.0
+    DU: np.ndarray = np.zeros((1, 1))
+    DY: np.ndarray = np.zeros((1, 1))
+    DX: np.ndarray = np.zeros((1, 1))
+    SG: np.ndarray = np.zeros((1, 1))
+    dt_sg: float = 1.0
+
+    @classmethod
+    def make(
+        cls, fault: FaultProfile, W, V, dt_w: float, dt_v: float, SG=None, dt_sg: float = 1.0
+    ) -> Signals:
+        kinds, chans, par = fault.arrays()
+        c = np.ascontiguousarray
+        SG = np.zeros((1, 1)) if SG is None else SG
+        return cls(
+            c(kinds, dtype=np.int64), c(chans, dtype=np.int64), c(par, dtype=float),
+            c(W, dtype=float), c(V, dtype=float), float(dt_w), float(dt_v),
+            SG=c(SG, dtype=float), dt_sg=float(dt_sg),
+        )  # fmt: skip
+
+    def with_data(self, t0: float, dt: float, U, Y, X) -> Signals:
+        c = np.ascontiguousarray
+        return self._replace(
+            d_t0=float(t0), d_dt=float(dt), DU=c(U, dtype=float), DY=c(Y, dtype=float),
+            DX=c(X, dtype=float),
+        )  # fmt: skip

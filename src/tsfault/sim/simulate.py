@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba.core.errors import NumbaError
@@ -26,16 +25,16 @@ from tsfault.sim.compile_error import explain
 from tsfault.sim.known_signals import KnownSignal, signal_table
 from tsfault.sim.premise_check import premise_source, undefined_premise
 from tsfault.sim.result import SimulationResult
-from tsfault.sim.runtime import EULER, RK4, STATUS_NONFINITE, STATUS_OK
+from tsfault.sim.runtime import EULER, RK4
 from tsfault.sim.signals import (
     FaultProfile,
     NoiseSpec,
+    Signals,
     as_profile,
     noise_table,
     with_disturbances,
 )
 from tsfault.sim.specialise import Kernel, specialise
-from tsfault.sim.status import Status
 
 if TYPE_CHECKING:
     from tsfault.model.ts_model import TSModel
@@ -193,6 +192,36 @@ class Prepared:
         except NumbaError as exc:
             raise explain(exc, self.kernel.source, self.estimator, self.controller) from None
 
+    @property
+    def parameter_faults(self) -> tuple[str, ...]:
+        """The plant's parameters with a parametric fault (:mod:`tsfault.sim.parametric`)."""
+        return tuple(self.plant.parameter_faults)
+
+    def estimate(self, xs: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """``x̂`` of recorded estimator states ``xs`` and outputs ``y`` (``xs`` itself without
+        an estimator)."""
+        return xs if self.estimator is None else self.estimator.estimate_from(xs, y)
+
+    def labels(self) -> dict:
+        """What a result says of the run: scenario, estimator and controller names, the
+        plant's region and channel names (``SimulationResult.meta``)."""
+        plant, k = self.plant, self.kernel
+        return {
+            "scenario": self.scenario.name,
+            "estimator": "none" if self.estimator is None else self.estimator.name,
+            "controller": "none" if self.controller is None else self.controller.name,
+            "region": plant.bounds,
+            "names": {
+                "states": plant.state_names,
+                "inputs": plant.input_names,
+                "outputs": tuple(plant.output_names or ()),
+                "disturbances": plant.disturbance_names,
+                "controller_states": controller_state_names(self.controller, plant)
+                if "xc" in k.states
+                else (),
+            },
+        }
+
     def state_name(self, i: int) -> str:
         """Name of component ``i`` of the augmented state."""
         blocks, est = self.kernel.states, self.estimator
@@ -209,47 +238,6 @@ class Prepared:
             if derivative is None
             else derivative.state_name(k, self.plant.n_outputs)
         )
-
-
-class Signals(NamedTuple):
-    """The kernel's signals: fault terms (kinds, channels, parameters, see
-    :meth:`FaultProfile.arrays`), held process and measurement noise with their sample times,
-    and recorded data (start time, spacing, ``u`` (n_d, m), ``y`` (n_d, p), ``x`` (n_d, n))."""
-
-    FK: np.ndarray
-    FC: np.ndarray
-    FP: np.ndarray
-    W: np.ndarray
-    V: np.ndarray
-    dt_w: float
-    dt_v: float
-    d_t0: float = 0.0
-    d_dt: float = 1.0
-    DU: np.ndarray = np.zeros((1, 1))
-    DY: np.ndarray = np.zeros((1, 1))
-    DX: np.ndarray = np.zeros((1, 1))
-    SG: np.ndarray = np.zeros((1, 1))
-    dt_sg: float = 1.0
-
-    @classmethod
-    def make(
-        cls, fault: FaultProfile, W, V, dt_w: float, dt_v: float, SG=None, dt_sg: float = 1.0
-    ) -> Signals:
-        kinds, chans, par = fault.arrays()
-        c = np.ascontiguousarray
-        SG = np.zeros((1, 1)) if SG is None else SG
-        return cls(
-            c(kinds, dtype=np.int64), c(chans, dtype=np.int64), c(par, dtype=float),
-            c(W, dtype=float), c(V, dtype=float), float(dt_w), float(dt_v),
-            SG=c(SG, dtype=float), dt_sg=float(dt_sg),
-        )  # fmt: skip
-
-    def with_data(self, t0: float, dt: float, U, Y, X) -> Signals:
-        c = np.ascontiguousarray
-        return self._replace(
-            d_t0=float(t0), d_dt=float(dt), DU=c(U, dtype=float), DY=c(Y, dtype=float),
-            DX=c(X, dtype=float),
-        )  # fmt: skip
 
 
 def model_of(estimator: Estimator | None, controller: Controller | None) -> TSModel | None:
@@ -434,143 +422,13 @@ def simulate(
     return run_prepared(prep)
 
 
-def run_prepared(prep: Prepared) -> SimulationResult:
-    """Run the compiled loop of ``prep`` and package the result (see :func:`simulate`)."""
-    scenario = prep.scenario
-    t0 = time.perf_counter()
-    S, R, status, k_fail, i_fail, s_last = prep.run()
-    wall = time.perf_counter() - t0
-    t = np.arange(S.shape[0]) * scenario.dt * scenario.record_stride
-    keep = S.shape[0]
-    message, diverged_at, offending = "", None, None
-    if status != STATUS_OK:
-        keep = (k_fail - 1) // scenario.record_stride + 1  # rows recorded before the failure
-        diverged_at = k_fail * scenario.dt
-        offending = prep.state_name(i_fail)
-        message = failure_message(prep, status, i_fail, s_last, diverged_at)
-        if status == STATUS_NONFINITE:
-            message += premise_cause(prep, S[:keep], s_last)
-    return package(
-        prep,
-        t[:keep],
-        S[:keep],
-        R[:keep],
-        status=status,
-        message=message,
-        diverged_at=diverged_at,
-        offending=offending,
-        wall=wall,
-        method=scenario.method,
-    )
-
-
-def premise_cause(prep: Prepared, S, s_last) -> str:
-    """``"; cause: premise variable ... is nan at ..."`` when the premise variables are undefined
-    at the failing or the last recorded state (plant state or estimate, by the premise
-    source), else ``""``."""
-    model = model_of(prep.estimator, prep.controller)
-    if model is None:
-        return ""
-    k = prep.kernel
-    rows = [np.asarray(s_last, dtype=float)] + ([S[-1]] if len(S) else [])
-    for s in rows:
-        if prep.estimator is None or premise_source(prep.estimator) == "state":
-            x = k.block(s[None, :], "x")[0]
-        else:
-            xs = k.block(s[None, :], "xs")
-            x = prep.estimator.estimate_from(
-                xs, prep.plant.output(k.block(s[None, :], "x")[0])[None, :]
-            )[0]
-        problem = undefined_premise(model, prep.plant, x)
-        if problem is not None:
-            return f"; cause: {problem} (the rule weights are undefined there)"
-    return ""
-
-
-_SIGNALS = ("u", "y", "mu", "muhat")
-
-
-def failure_message(prep: Prepared, status: int, i_fail: int, s_last, t_fail: float) -> str:
-    """``diverged at t = …: …`` naming the offending components of the augmented state."""
-    if status == STATUS_NONFINITE:
-        bad = np.flatnonzero(~np.isfinite(s_last))
-        names = [prep.state_name(int(i)) for i in bad[:6]]
-        more = f" and {bad.size - 6} more" if bad.size > 6 else ""
-        return f"diverged at t = {t_fail:.6g} s: non-finite values in {', '.join(names)}{more}"
-    name = prep.state_name(i_fail)
-    return f"diverged at t = {t_fail:.6g} s: {name} left the bound |.| <= {prep.bound[i_fail]:g}"
-
-
-def reference_fault(plant: NonlinearPlant, x, R, k: Kernel) -> tuple[np.ndarray, dict]:
-    """The reference fault of a plant with parametric faults: the actuator fault plus the
-    input-equivalent of the parameter changes (:mod:`tsfault.sim.parametric`), and what of
-    them no input explains."""
-    from tsfault.sim.parametric import input_equivalent
-
-    mu = k.signal(R, "mu")
-    eq, unmatched = input_equivalent(plant, x, k.signal(R, "u") + mu, k.signal(R, "dist"))
-    finite = unmatched[np.isfinite(unmatched)]
-    worst = float(finite.max()) if finite.size else 0.0
-    note = {
-        "parameters": list(plant.parameter_faults),
-        "reference": "mu + the input-equivalent of the parameter changes (G^+ delta f)",
-        "max_unmatched_relative": worst,
-    }
-    return mu + eq, note
-
-
-def package(
-    prep: Prepared,
-    t,
-    S,
-    R,
-    *,
-    status: int,
-    message: str,
-    diverged_at,
-    offending,
-    wall: float,
-    method: str,
-) -> SimulationResult:
-    """Wrap recorded rows (augmented states ``S``, signals ``R``) as a SimulationResult."""
-    plant, scenario, estimator, k = prep.plant, prep.scenario, prep.estimator, prep.kernel
-    xs = k.block(S, "xs")
-    mu, meta = k.signal(R, "mu"), {}
-    if plant.parameter_faults and "dist" in k.record:
-        mu, meta["parametric_fault"] = reference_fault(plant, k.block(S, "x"), R, k)
-    return SimulationResult(
-        t=t,
-        x=k.block(S, "x"),
-        xhat=estimator.estimate_from(xs, k.signal(R, "y")) if estimator is not None else xs,
-        u=k.signal(R, "u"),
-        y=k.signal(R, "y"),
-        mu=mu,
-        muhat=k.signal(R, "muhat"),
-        status=Status.OK if status == STATUS_OK else Status.DIVERGED,
-        message=message,
-        diverged_at=diverged_at,
-        offending=offending,
-        dt=scenario.dt,
-        steps=scenario.n_steps,
-        method=method,
-        wall_time_s=wall,
-        extra_states=k.block(S, "xd"),
-        controller_states=k.block(S, "xc") if "xc" in k.states else S[:, :0],
-        extra_signals={r: k.signal(R, r) for r in k.record.blocks if r not in _SIGNALS},
-        meta={
-            **meta,
-            "scenario": scenario.name,
-            "estimator": "none" if estimator is None else estimator.name,
-            "controller": "none" if prep.controller is None else prep.controller.name,
-            "region": plant.bounds,
-            "names": {
-                "states": plant.state_names,
-                "inputs": plant.input_names,
-                "outputs": tuple(plant.output_names or ()),
-                "disturbances": plant.disturbance_names,
-                "controller_states": controller_state_names(prep.controller, plant)
-                if "xc" in k.states
-                else (),
-            },
-        },
-    )
+# the rows of a run become its result in tsfault.sim.outcome (shared with cached runs)
+from tsfault.sim.outcome import (  # noqa: E402, F401
+    failure_message,
+    outcome,
+    package,
+    premise_cause,
+    reference_fault,
+    run_prepared,
+    timed_run,
+)

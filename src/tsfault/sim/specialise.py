@@ -33,8 +33,6 @@ generated before these existed (the same kernel, from the same cache entry).
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass
-from types import ModuleType
 
 import numpy as np
 
@@ -51,6 +49,7 @@ from tsfault.model.plant import NonlinearPlant
 from tsfault.model.premise_code import emit_weights
 from tsfault.sim import kernel_cache, runtime
 from tsfault.sim.compile_error import explain
+from tsfault.sim.kernel import Kernel
 from tsfault.sim.loop_template import LOOPS
 
 #: Where ``u`` and ``y`` come from: the simulated plant, or recorded data (with or without
@@ -62,29 +61,6 @@ SIGNALS = {
     "data": ("d_t0", "d_dt", "DU", "DY"),
     "data-x": ("d_t0", "d_dt", "DU", "DY", "DX"),
 }
-
-
-@dataclass(frozen=True)
-class Kernel:
-    """A compiled setup: its module, the named layouts and the run-time parameter vectors."""
-
-    module: ModuleType
-    key: str
-    source: str
-    states: Layout  # blocks "x", "xs" (estimator), "xd" (derivative estimator), "xc" (controller)
-    record: Layout  # blocks "u", "y", "mu", "muhat" (and "dist", the disturbances)
-    pf: np.ndarray
-    pi: np.ndarray
-    has_update: bool = False  # the module's ``update`` is the estimator's discrete update
-
-    def block(self, S: np.ndarray, name: str) -> np.ndarray:
-        """Columns of block ``name`` of recorded augmented states ``S`` (n_t, n_s)."""
-        b = self.states[name]
-        return S[:, b.offset : b.stop]
-
-    def signal(self, R: np.ndarray, name: str) -> np.ndarray:
-        b = self.record[name]
-        return R[:, b.offset : b.stop]
 
 
 _RECENT: OrderedDict[tuple, tuple[tuple, Kernel]] = OrderedDict()
