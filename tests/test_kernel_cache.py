@@ -134,9 +134,10 @@ def run(x, n):
 _CHILD = """
 import json, sys
 import numpy as np
+from tsfault.cache import numba_load
 from tsfault.sim import kernel_cache
 out = kernel_cache.load(sys.argv[1], []).run(0.25, 5)
-print(json.dumps({"out": [float(v).hex() for v in out], "stats": kernel_cache.stats(),
+print(json.dumps({"out": [float(v).hex() for v in out], "stats": numba_load.stats(),
                   "registries": "numba.np.arraymath" in sys.modules}))
 """
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import textwrap
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -16,6 +17,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from tsfault.cache import numba_load
 from tsfault.files import atomic_write
 from tsfault.sim.columns import trajectory_array, trajectory_columns
 from tsfault.sim.result import SimulationResult
@@ -258,3 +260,7 @@ MAX_ROWS = 10_000
 def default_every(n_samples: int, max_rows: int = MAX_ROWS) -> int:
     """The smallest stride that writes at most ``max_rows`` of ``n_samples`` samples."""
     return max(1, -(-int(n_samples) // int(max_rows)))
+
+
+# cached overloads load without numba's whole start-up (tsfault.cache.numba_load)
+numba_load.light_loading(sys.modules[__name__])

@@ -26,11 +26,13 @@ from __future__ import annotations
 
 import itertools
 import math
+import sys
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
+from tsfault.cache import numba_load
 from tsfault.errors import InvalidValueError, ShapeError
 
 __all__ = [
@@ -430,3 +432,7 @@ def triangular_partition(
             MembershipFunction.right_shoulder(cs[-2], cs[-1], label=labels[-1]),
         )
     return FuzzyPartition(name, cs[0] if lo is None else lo, cs[-1] if hi is None else hi, sets)
+
+
+# cached overloads load without numba's whole start-up (tsfault.cache.numba_load)
+numba_load.light_loading(sys.modules[__name__])

@@ -19,6 +19,7 @@ shared (``sympy.cse``), so an expression used by several outputs is computed onc
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -26,6 +27,7 @@ import numba
 import numpy as np
 import sympy as sp
 
+from tsfault.cache import numba_load
 from tsfault.errors import ExpressionError, ShapeError
 from tsfault.model.removable import (
     AsinRatio,
@@ -386,3 +388,7 @@ def compile_tape(exprs: Sequence, inputs: Sequence[sp.Symbol]) -> Tape:
         input_names=tuple(str(s) for s in inputs),
         output_exprs=tuple(str(e) for e in exprs),
     )
+
+
+# cached overloads load without numba's whole start-up (tsfault.cache.numba_load)
+numba_load.light_loading(sys.modules[__name__])

@@ -17,27 +17,17 @@ bitcode, an empty file) is removed and compiled again on the first call. Either 
 :class:`KernelCacheWarning` names the file, and the run goes on with correct code: a damaged
 cache never crashes a run and never runs code other than the setup's own.
 
-Loading numba's cached machine code is made cheap. Numba's ``Cache.load_overload`` first
-*refreshes* the target context: it imports and installs every lowering and typing registry
-(numpy's array implementations, random, typed containers, ...), about 1 s of CPU in a new
-process, although linking cached machine code needs none of them, only numba's runtime
-(NRT). A kernel module's dispatchers therefore load their cached overloads after
-initialising the runtime alone (:func:`_light_loading`); a cache miss compiles exactly as
-before (numba's compiler refreshes the context itself). ``TSFAULT_NUMBA_LIGHT_LOAD=0``
-restores numba's own loading (for measuring it, ``benchmarks/bench_core.py``).
-
-:func:`stats` counts the kernels this process compiled (and the seconds numba spent on
-them) and those it loaded from the cache, for ``tsfault reproduce``'s report.
+A kernel module's dispatchers load numba's cached code the short way
+(:func:`tsfault.cache.numba_load.light_loading`; its :func:`~tsfault.cache.numba_load.stats`
+count them).
 """
 
 from __future__ import annotations
 
 import hashlib
 import importlib.util
-import os
 import sys
 import threading
-import time
 import warnings
 from pathlib import Path
 
@@ -48,10 +38,8 @@ except ImportError:  # not POSIX: no lock, a kernel needed by two processes comp
 from types import ModuleType
 
 import numba
-from numba.core import event
-from numba.core.dispatcher import Dispatcher
 
-from tsfault.cache import store
+from tsfault.cache import numba_load, store
 from tsfault.files import atomic_write
 
 _LOADED: dict[str, ModuleType] = {}
@@ -125,8 +113,7 @@ def _import(path: Path, name: str) -> ModuleType:
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod
     spec.loader.exec_module(mod)
-    if _light_enabled():
-        _light_loading(mod)
+    numba_load.light_loading(mod)
     return mod
 
 
@@ -205,77 +192,6 @@ def compile_once(folder: Path, key: str, fn, args: tuple) -> None:
             fn.compile(types)
         finally:
             fcntl.flock(handle.fileno(), fcntl.LOCK_UN)
-
-
-def _light_enabled() -> bool:
-    value = os.environ.get("TSFAULT_NUMBA_LIGHT_LOAD", "").strip().lower()
-    return value not in {"0", "off", "no", "false"}
-
-
-def _light_loading(module: ModuleType) -> None:
-    """Let the numba dispatchers of ``module`` load cached overloads without refreshing the
-    whole target context (module docstring). Left as numba made them if this numba's cache
-    object lacks the methods the short path uses."""
-    for value in vars(module).values():
-        cache = getattr(value, "_cache", None)
-        if not (
-            isinstance(value, Dispatcher)
-            and hasattr(cache, "_load_overload")
-            and hasattr(cache, "_guard_against_spurious_io_errors")
-        ):
-            continue
-
-        def load_overload(sig, target_context, cache=cache):
-            from numba.core.runtime import rtsys
-
-            rtsys.initialize(target_context)  # what running the loaded code needs
-            with cache._guard_against_spurious_io_errors():
-                out = cache._load_overload(sig, target_context)
-            _STATS["loaded"] += out is not None
-            return out
-
-        cache.load_overload = load_overload
-
-
-_STATS = {"loaded": 0, "compiled": 0, "compile_s": 0.0}
-
-
-class _CompileTimer(event.Listener):
-    """Counts the top-level numba compilations of kernel modules and their duration."""
-
-    def __init__(self) -> None:
-        self._depth = 0
-        self._t0 = 0.0
-
-    def on_start(self, ev) -> None:
-        if self._depth == 0 and _is_kernel(ev.data):
-            self._t0 = time.perf_counter()
-            self._depth = 1
-        elif self._depth:
-            self._depth += 1
-
-    def on_end(self, ev) -> None:
-        if not self._depth:
-            return
-        self._depth -= 1
-        if self._depth == 0:
-            _STATS["compiled"] += 1
-            _STATS["compile_s"] += time.perf_counter() - self._t0
-
-
-def _is_kernel(data) -> bool:
-    func = getattr((data or {}).get("dispatcher"), "py_func", None)
-    return str(getattr(func, "__module__", "")).startswith("tsfault_kernels.")
-
-
-event.register("numba:compile", _CompileTimer())
-
-
-def stats() -> dict[str, float]:
-    """``{"compiled", "compile_s", "loaded"}``: the kernels (their compiled functions) this
-    process compiled, the seconds numba spent compiling them, and those it loaded from the
-    cache."""
-    return dict(_STATS)
 
 
 def load(source: str, modules: list[str]) -> ModuleType:
