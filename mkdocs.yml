@@ -14,11 +14,23 @@ markdown_extensions:
   - toc:
       permalink: true
   - pymdownx.highlight
+  - pymdownx.arithmatex:
+      generic: true
+  # CHANGELOG.md at the repository root, included by docs/changelog.md
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
   - pymdownx.superfences:
       custom_fences:
         - name: mermaid
           class: mermaid
           format: !!python/name:pymdownx.superfences.fence_code_format
+# MathJax is served from the site (docs/_ext/mathjax_files.py), so the maths renders offline
+extra_javascript:
+  - javascripts/mathjax.js
+  - javascripts/mathjax/tex-svg-full.js
+hooks:
+  - docs/_ext/mathjax_files.py
 plugins:
   - search
   - mkdocstrings:
@@ -35,6 +47,7 @@ plugins:
             extensions: [docs/_ext/sphinx_roles.py:SphinxRoles]
 nav:
   - Home: index.md
+  - Getting started: getting-started.md
   - Tutorials:
       - The paper in one command: tutorials/paper.md
       - Your own plant: tutorials/own-plant.md
@@ -56,5 +69,7 @@ nav:
   - Fault-tolerant control: ftc.md
   - "Real plant: the wind-turbine benchmark": wind-turbine.md
   - Reading the paper: paper-notes.md
+  - Configuration reference: configuration.md
   - Architecture: architecture.md
   - API reference: api.md
+  - Changelog: changelog.md

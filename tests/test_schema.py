@@ -27,6 +27,7 @@ FILES = sorted(
     + list((ROOT / "src" / "tsfault" / "windturbine").glob("*.toml"))
     + list(DATA.glob("*.toml"))
     + list((DATA / "schema").glob("*.toml"))
+    + [ROOT / "docs" / "img" / "getting-started" / "mycart.toml"]  # the Getting started file
 )
 #: Tables of user-chosen names (parameters, bounds, substitutions): their keys are not schema.
 FREE = ("plant.bounds", "plant.parameters", "ts.substitutions")
