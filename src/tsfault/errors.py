@@ -113,3 +113,8 @@ class KernelCompileError(TsfaultError, TypeError):
 class PluginError(TsfaultError, ImportError):
     """An installed plugin (an entry point of a ``tsfault.*`` group) does not load or is not
     what its group expects; the message names the plugin and its distribution."""
+
+
+class ToolError(TsfaultError, RuntimeError):
+    """An external tool that a command runs (a C compiler, an exported driver) is missing or
+    failed; the message gives its command line and what it printed."""

@@ -130,7 +130,7 @@ def select_columns(
     return t_col, found
 
 
-def _premise_plan(setup: CaseSetup, source: str, has_x: bool):
+def premise_plan(setup: CaseSetup, source: str, has_x: bool):
     """``(estimator, source used, output map or None, warnings)`` for the premise source."""
     est = setup.estimator
     model = None if est is None else est.model
@@ -219,7 +219,7 @@ def estimate_log(
             f"{d.max():.6g} s; line {log.line[odd]} is the first off the step {d[0]:.6g} s); "
             "give --resample DT to interpolate the log on a uniform step"
         )
-    est, source, omap, notes = _premise_plan(setup, spec.premise_source, "x" in blocks)
+    est, source, omap, notes = premise_plan(setup, spec.premise_source, "x" in blocks)
     warnings += notes
     premise_x = None
     if omap is not None:

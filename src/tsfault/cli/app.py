@@ -21,6 +21,7 @@ from tsfault.cli import (
     design,
     detect,
     estimate,
+    export,
     reproduce,
     schema,
     simulate,
@@ -41,6 +42,7 @@ from tsfault.symbolic.budget import symbolic_budget
 #: (``register``) and names the examples of each command's ``--help`` (``EXAMPLES``).
 COMMANDS = (
     cases, schema, simulate, estimate, design, studies, bench, tune, detect, reproduce, cache,
+    export,
 )
 
 #: Examples shown at the end of each command's ``--help``.
