@@ -53,6 +53,7 @@ nav:
       - Your own plant: tutorials/own-plant.md
       - Disturbances, integral action, p > m: tutorials/plant-extensions.md
       - Your own data: tutorials/own-data.md
+      - The Python API: tutorials/python-api.md
       - Choosing an estimator: tutorials/choosing-an-estimator.md
       - Monte Carlo studies: tutorials/monte-carlo.md
       - Studies on a cluster: tutorials/cluster.md

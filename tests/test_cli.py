@@ -228,7 +228,9 @@ def test_help_has_examples_and_units(capsys):
         with pytest.raises(SystemExit):
             main([command, "--help"])
         text = capsys.readouterr().out
-        assert "examples:\n  tsfault " + command in text, command
+        first = "simulate" if command == "run" else command  # run is simulate's other name
+        assert "examples:\n  tsfault " + first in text, command
+        assert f"tsfault {command} " in text, command
     with pytest.raises(SystemExit):
         main(["simulate", "--help"])
     text = capsys.readouterr().out

@@ -71,10 +71,15 @@ def test_time_response_is_time_last_and_labelled(open_loop):
     resp = to_time_response(result, title="open loop")
     n_t = result.t.size
     assert resp.time.shape == (n_t,)
-    assert resp.states.shape == (2, n_t) and resp.outputs.shape == (1, n_t)
+    assert resp.states.shape == (2, n_t)
     np.testing.assert_array_equal(resp.states, result.x.T)
     np.testing.assert_array_equal(resp.inputs[0], result.u[:, 0] + result.mu[:, 0])
     assert resp.state_labels == ["x1", "x2"] and resp.input_labels == ["v1"]
+    # every other signal is a named output: y first, then u, μ and μ̂ (no x̂: no estimator)
+    assert resp.output_labels == ["y1", "u1", "mu1", "muhat1"]
+    assert resp.outputs.shape == (4, n_t)
+    np.testing.assert_array_equal(resp.outputs[0], result.y[:, 0])
+    np.testing.assert_array_equal(resp.outputs[2], result.mu[:, 0])
     assert resp.success
 
 
@@ -115,4 +120,5 @@ def test_declared_names_are_the_columns_of_trajectory_csv_and_the_labels(tmp_pat
     for name in df.columns:
         np.testing.assert_allclose(cols[name], df[name].to_numpy(), rtol=1e-9, atol=1e-12)
     resp = to_time_response(result)
-    assert resp.state_labels == ["pos", "vel"] and resp.output_labels == ["meas"]
+    assert resp.state_labels == ["pos", "vel"]
+    assert resp.output_labels == ["meas", "force", "mu_force", "muhat_force"]

@@ -22,7 +22,9 @@ Simulation: :class:`Scenario`, :func:`simulate`, :func:`simulate_stiff`,
 :class:`FaultTerm`, :class:`NoiseSpec`, :class:`SimulationResult`, :func:`summarise`.
 Noise: :func:`noise_gain` (a :class:`NoiseGain`: RMS fault error per unit RMS of noise).
 Cases and configurations: :func:`build_case`, :func:`all_cases`, :func:`load_config`,
-:func:`run_config`, :func:`reproduce`. Run folders: :func:`read_run` (a :class:`Run`).
+:func:`run_config`, :func:`reproduce`. One run: :func:`run` (a case or a TOML file, with
+overrides) returns a :class:`Run` (``.metrics``, ``.to_pandas()``, ``.plot(ax=)``,
+``.save(dir)``), as :func:`read_run` does for a run folder.
 """
 
 from __future__ import annotations
@@ -81,8 +83,9 @@ _API = {
     "load_config": "tsfault.config",
     "run_config": "tsfault.config",
     "reproduce": "tsfault.report.reproduction",
-    "read_run": "tsfault.io.run_folder",
-    "Run": "tsfault.io.run_folder",
+    "read_run": "tsfault.app.run",
+    "Run": "tsfault.app.run",
+    "run": "tsfault.app.run",
 }
 
 __all__ = ["__version__", *sorted(_API)]

@@ -265,7 +265,10 @@ def ex1_setup(fault: str, kind: str, noise: bool, method: str = "rk4") -> CaseSe
         controller=PDCController(ex.PDC_GAINS, feedback="estimate"),
         xhat0=tuple(ex.XHAT0),
         design=report,
-        notes={"gains": "paper" if designed is None else f"designed, alpha = {designed.alpha:g}"},
+        notes={
+            "gains": "paper" if designed is None else f"designed, alpha = {designed.alpha:g}",
+            "units": dict(ex.UNITS),
+        },
     )
 
 
@@ -307,5 +310,8 @@ def ex2_setup(kind: str, paper_gains: bool, noise: bool, feedback: str) -> CaseS
         controller=controller,
         xhat0=tuple(ex.XHAT0),
         design=report,
-        notes={"gains": "paper" if designed is None else f"designed, alpha = {designed.alpha:g}"},
+        notes={
+            "gains": "paper" if designed is None else f"designed, alpha = {designed.alpha:g}",
+            "units": dict(ex.UNITS),
+        },
     )

@@ -96,9 +96,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_examples(sub) -> None:
-    """Each command's ``--help`` ends with its examples, then the exit statuses."""
+    """Each command's ``--help`` ends with its examples (those of each of its names), then the
+    exit statuses."""
+    names: dict[int, list[str]] = {}
     for name, parser in sub.choices.items():
-        lines = EXAMPLES.get(name, ())
+        names.setdefault(id(parser), []).append(name)
+    for parser in sub.choices.values():
+        lines = tuple(line for n in names[id(parser)] for line in EXAMPLES.get(n, ()))
         if lines:
             examples = "examples:\n" + "\n".join(f"  {line}" for line in lines)
             parser.epilog = f"{examples}\n\n{_EXIT_STATUS_TEXT}"

@@ -138,8 +138,30 @@ def fmt(values) -> str:
     return "[" + ", ".join("—" if v is None else f"{v:.4g}" for v in values) + "]"
 
 
+def with_units(values, units) -> str:
+    """:func:`fmt` of ``values`` with their units: ``[0.018, 0.0083] N·m`` when every channel
+    has the same unit, ``[0.0003 rad, 0.003 rad/s]`` when they differ, no unit when none is
+    declared (``units``: one per value, ``""`` for none)."""
+    units = list(units or ())
+    if values is None or len(units) != len(values) or not any(units):
+        return fmt(values)
+    if len(set(units)) == 1:
+        return f"{fmt(values)} {units[0]}"
+    parts = [
+        "—" if v is None else f"{v:.4g}" + (f" {u}" if u else "")
+        for v, u in zip(values, units, strict=True)
+    ]
+    return "[" + ", ".join(parts) + "]"
+
+
+def channel_units(m: dict, key: str) -> list[str]:
+    """The declared unit of each of the run's ``key`` channels (``states``, ``inputs``)."""
+    units = m.get("units") or {}
+    return [str(units.get(name, "")) for name in (m.get("channels") or {}).get(key, ())]
+
+
 def print_metrics(m: dict) -> None:
-    """The metrics of one run, as a few aligned lines."""
+    """The metrics of one run, as a few aligned lines, with the declared units."""
     print(
         f"case {m['case']}: estimator {m['estimator']}, {m['steps']} steps of {m['dt']:g} s "
         f"({m['method']}), {m['wall_time_s']:.3f} s wall"
@@ -151,11 +173,12 @@ def print_metrics(m: dict) -> None:
         print(f"  quality     {m['quality']} (fault RMSE / fault amplitude: {pct})")
     w = m["eval_window"]
     print(f"  window      [{w[0]:g}, {w[1]:g}] s")
+    fu, su = channel_units(m, "inputs"), channel_units(m, "states")
     print(
-        f"  fault rmse  {fmt(m['fault_rmse'])}   bias {fmt(m['fault_bias'])}   "
-        f"max |err| {fmt(m['fault_max_abs_error'])}"
+        f"  fault rmse  {with_units(m['fault_rmse'], fu)}   bias {with_units(m['fault_bias'], fu)}"
+        f"   max |err| {with_units(m['fault_max_abs_error'], fu)}"
     )
-    print(f"  state rmse  {fmt(m['state_rmse'])}")
+    print(f"  state rmse  {with_units(m['state_rmse'], su)}")
     if m.get("ftc") is not None:
         _print_ftc(m["ftc"])
 

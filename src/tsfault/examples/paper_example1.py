@@ -99,6 +99,11 @@ FAULTS: Mapping[str, FaultProfile] = types.MappingProxyType(
 )
 
 
+#: Units of the declared names: the paper gives Example 1 none, so every quantity is
+#: dimensionless ("–", printed as ``[–]``).
+UNITS = {"x1": "–", "x2": "–", "u": "–", "y": "–"}
+
+
 def fault_profile(name: str) -> FaultProfile:
     """The fault scenario ``name`` of :data:`FAULTS` as a simulator signal."""
     if name not in FAULTS:

@@ -104,6 +104,14 @@ FAULTS: Mapping[str, FaultProfile] = types.MappingProxyType(
 )
 
 
+#: Units of the declared names (SI; the joint torques in N·m), as in
+#: ``examples/paper_example2_s2.toml``: metrics.json, the summaries and the figures carry them.
+UNITS = {
+    "x1": "rad", "x2": "rad", "x3": "rad/s", "x4": "rad/s",
+    "tau1": "N·m", "tau2": "N·m", "q1": "rad", "q2": "rad",
+}  # fmt: skip
+
+
 def fault_profile(name: str) -> FaultProfile:
     """The fault scenario ``name`` of :data:`FAULTS` as a simulator signal."""
     if name not in FAULTS:

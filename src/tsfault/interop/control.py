@@ -6,8 +6,8 @@
   :func:`tsfault.model.local.jacobian_linearisation`, design) accepts; and
   :func:`ts_model_from_statespace`, its exact one-rule T–S model.
 - :func:`to_time_response`: a :class:`~tsfault.sim.result.SimulationResult` as a
-  ``control.TimeResponseData``, with python-control's convention of time on the LAST axis
-  (tsfault's arrays are time-first).
+  ``control.TimeResponseData`` (y, x̂, u, μ and μ̂ as named outputs), with python-control's
+  convention of time on the LAST axis (tsfault's arrays are time-first).
 
 A ``control.NonlinearIOSystem`` is not a plant here: its right-hand side is Python code, which
 the compiled loop cannot run. :mod:`tsfault.interop.nlsys` builds its Jacobian T–S model by
@@ -164,20 +164,32 @@ def signal_names(given, labels, prefix: str, count: int) -> tuple[str, ...]:
 
 
 def to_time_response(result: SimulationResult, *, title: str = ""):
-    """``control.TimeResponseData`` of ``result``: time ``t`` (n_t,), outputs ``y`` (p, n_t),
-    states ``x`` (n, n_t) and, as inputs, the input the plant receives, ``u + μ`` (m, n_t)
-    (paper (2)), labelled ``v1..``; states and outputs carry the plant's declared names, as
-    the columns of ``trajectory.csv``. A diverged run is marked ``success = False`` with its
-    message. Needs the extra ``tsfault[control]``."""
+    """``control.TimeResponseData`` of ``result``, with python-control's convention of time on
+    the last axis: time ``t`` (n_t,); states ``x`` (n, n_t); as inputs, the input the plant
+    receives, ``u + μ`` (m, n_t) (paper (2)), labelled ``v1..``; as outputs, every other signal
+    of the run, each a named row: the measured outputs ``y`` first, then the state estimate
+    ``x̂``, the controller's input ``u``, the fault ``μ`` and its estimate ``μ̂``, labelled as
+    the columns of ``trajectory.csv`` (``q1, q2, xhat1.., tau1, tau2, mu_tau1.., muhat_tau1..``
+    for the robot; ``resp.to_pandas()`` has them as columns). A run without a state estimate
+    has no ``x̂`` rows. A diverged run is marked ``success = False`` with its message. Needs the
+    extra ``tsfault[control]``."""
     control = require("control", "control", "to_time_response()")
     v = np.asarray(result.u) + np.nan_to_num(np.asarray(result.mu))
     names = result_columns(result)
+    blocks = [("y", result.y), ("xhat", result.xhat), ("u", result.u), ("mu", result.mu),
+              ("muhat", result.muhat)]  # fmt: skip
+    rows, labels = [], []
+    for key, values in blocks:
+        values = np.asarray(values)
+        if values.ndim == 2 and values.shape[1] == len(names[key]) and values.shape[1]:
+            rows.append(values.T)
+            labels.extend(names[key])
     return control.TimeResponseData(
         np.asarray(result.t).copy(),
-        np.asarray(result.y).T.copy(),
+        np.vstack(rows).copy(),
         states=np.asarray(result.x).T.copy(),
         inputs=v.T.copy(),
-        output_labels=list(names["y"]),
+        output_labels=labels,
         state_labels=list(names["x"]),
         input_labels=[f"v{i + 1}" for i in range(v.shape[1])],
         title=title or None,

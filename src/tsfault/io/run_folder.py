@@ -1,4 +1,5 @@
-"""A run folder: its files, and ``manifest.json`` written last; :func:`read_run` loads it back.
+"""A run folder: its files, and ``manifest.json`` written last; :func:`read_record` loads it
+back (:func:`tsfault.read_run` makes a :class:`tsfault.Run` of it).
 
 Writing a folder goes through :func:`recording`: on entry the temporary files of an earlier
 run killed while it wrote are removed, and the manifest of an older run in the folder is
@@ -6,7 +7,7 @@ replaced by one that says ``finished: false`` (so old files can never pass for n
 folder is not created before the first file); each file is written whole
 (:mod:`tsfault.files`); when every file is written, the manifest says ``finished: true`` and
 lists each file with its size. A run killed at any moment therefore leaves a folder without a
-manifest or with one that says unfinished, and :func:`read_run` refuses it.
+manifest or with one that says unfinished, and :func:`read_record` refuses it.
 """
 
 from __future__ import annotations
@@ -22,8 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from tsfault.errors import RunFolderError
+from tsfault.errors import DataColumnError, RunFolderError
 from tsfault.files import remove_stale_temporaries
+from tsfault.sim.columns import channel_columns
+from tsfault.sim.result import SimulationResult
 
 MANIFEST = "manifest.json"
 #: Version of the manifest layout.
@@ -82,19 +85,20 @@ def _check_ours(path: Path) -> None:
         )
 
 
-def _frozen(value: Any) -> Any:
+def frozen_record(value: Any) -> Any:
     """A read-only copy: mappings become mapping proxies, lists tuples."""
     if isinstance(value, dict):
-        return MappingProxyType({k: _frozen(v) for k, v in value.items()})
+        return MappingProxyType({k: frozen_record(v) for k, v in value.items()})
     if isinstance(value, list):
-        return tuple(_frozen(v) for v in value)
+        return tuple(frozen_record(v) for v in value)
     return value
 
 
 @dataclass(frozen=True)
-class Run:
-    """A finished run folder, read back: ``metrics`` (the ``metrics.json`` record, read-only),
-    ``trajectory`` (column name -> read-only array of ``trajectory.csv``), ``manifest``."""
+class RunRecord:
+    """A finished run folder's files, read back: ``metrics`` (the ``metrics.json`` record,
+    read-only), ``trajectory`` (column name -> read-only array of ``trajectory.csv``),
+    ``manifest``."""
 
     path: Path
     metrics: Mapping[str, Any]
@@ -134,12 +138,12 @@ def read_manifest(folder: str | Path) -> Mapping[str, Any]:
                 f"{folder}: {name} has {file.stat().st_size} bytes; the manifest says {size} "
                 "(changed or truncated after the run)"
             )
-    return _frozen(manifest)
+    return frozen_record(manifest)
 
 
-def read_run(folder: str | Path) -> Run:
+def read_record(folder: str | Path) -> RunRecord:
     """Load the run folder ``folder`` (``tsfault simulate/run/estimate --out``): its metrics
-    and trajectory as an immutable :class:`Run`; refuses (RunFolderError) an unfinished or
+    and trajectory as an immutable :class:`RunRecord`; refuses (RunFolderError) an unfinished or
     changed folder."""
     from tsfault.io.trajectory import read_trajectory
 
@@ -154,4 +158,57 @@ def read_run(folder: str | Path) -> Run:
         array = np.array(values, dtype=np.float64)
         array.setflags(write=False)
         columns[name] = array
-    return Run(folder, _frozen(metrics), MappingProxyType(columns), manifest)
+    return RunRecord(folder, frozen_record(metrics), MappingProxyType(columns), manifest)
+
+
+def _names_from_header(header) -> dict[str, tuple[str, ...]]:
+    """Default names (``x1..``, ``u1..``, ``y1..``) counted from a header without metrics."""
+    count = {k: sum(1 for c in header if c.startswith(k) and c[len(k) :].isdigit()) for k in "xuy"}
+    return {
+        "states": tuple(f"x{j + 1}" for j in range(count["x"])),
+        "inputs": tuple(f"u{j + 1}" for j in range(count["u"])),
+        "outputs": tuple(f"y{j + 1}" for j in range(count["y"])),
+    }
+
+
+def result_from_columns(
+    cols: Mapping[str, np.ndarray], metrics: Mapping[str, Any], *, where: str | Path
+) -> SimulationResult:
+    """The :class:`~tsfault.sim.result.SimulationResult` of a run's ``trajectory.csv``
+    columns and its ``metrics.json`` record (``where``: the file, named in errors)."""
+    traj = where
+    names = metrics.get("channels") or _names_from_header(list(cols))
+    blocks = channel_columns(names["states"], names["inputs"], names["outputs"])
+    n_t = cols["t"].shape[0]
+
+    def block(key: str, *, optional: bool = False) -> np.ndarray:
+        missing = [c for c in blocks[key] if c not in cols]
+        if missing and optional:
+            return np.empty((n_t, 0))
+        if missing:
+            raise DataColumnError(f"{traj}: no column {missing[0]!r} of the run's {key} block")
+        return (
+            np.column_stack([cols[c] for c in blocks[key]]) if blocks[key] else np.empty((n_t, 0))
+        )
+
+    t = cols["t"]
+    diverged = bool(metrics.get("diverged", False))
+    result = SimulationResult(
+        t=t,
+        x=block("x"),
+        xhat=block("xhat", optional=True),
+        u=block("u"),
+        y=block("y"),
+        mu=block("mu"),
+        muhat=block("muhat"),
+        status="diverged" if diverged else "ok",
+        message=metrics.get("message") or "",
+        diverged_at=metrics.get("diverged_at"),
+        dt=float(metrics.get("dt") or (t[1] - t[0] if n_t > 1 else 0.0)),
+        steps=int(metrics.get("steps") or max(n_t - 1, 0)),
+        meta={
+            "names": {k: tuple(v) for k, v in names.items()},
+            "units": dict(metrics.get("units") or {}),
+        },
+    )
+    return result

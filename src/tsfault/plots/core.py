@@ -5,7 +5,11 @@
 - :func:`plot_state_errors`: the observer state error ``x̂ − x`` (Figs. 3/4 bottom).
 - :func:`plot_states`: actual (solid) and estimated (dotted) states (Fig. 6).
 
-Each function writes one PNG and returns its path: ``WIDTH_IN`` inches wide at ``DPI``
+Each function draws on the axes given as ``ax=`` (one per subplot, e.g. from
+``matplotlib.pyplot.subplots``), or on a figure of its own; with a ``path`` it writes the
+figure and returns the path, without one it returns the :class:`~matplotlib.figure.Figure`
+(the idiom of pandas' and python-control's plots). A figure of its own is ``WIDTH_IN`` inches
+wide at ``DPI``
 (twice a screen's 110 dpi, so it is sharp on a high-density display), with its resolution in
 the file, so the report shows it at its physical size. Titles are wrapped to the figure's
 width (never clipped). A run that diverged before it has two samples to draw says so, with
@@ -30,6 +34,7 @@ from PIL import Image
 
 from tsfault.errors import ShapeError
 from tsfault.files import atomic_path
+from tsfault.sim.columns import result_columns
 from tsfault.sim.result import SimulationResult
 
 #: Largest number of points drawn per line.
@@ -127,6 +132,29 @@ def new_figure(n_rows: int, *, height: float | None = None):
     FigureCanvasAgg(fig)
     axes = fig.subplots(n_rows, 1, sharex=True, squeeze=False)[:, 0]
     return fig, axes
+
+
+def figure_axes(n_rows: int, ax, *, height: float | None = None):
+    """``(figure, axes)``: a new figure of ``n_rows`` subplots, or the axes ``ax`` the caller
+    gave (one Axes for one row, else a sequence of ``n_rows``) and their figure."""
+    if ax is None:
+        return new_figure(n_rows, height=height)
+    axes = list(np.ravel(np.asarray(ax, dtype=object)))
+    if len(axes) != n_rows or not all(hasattr(a, "plot") and hasattr(a, "figure") for a in axes):
+        raise ShapeError(
+            f"ax holds {len(axes)} item(s); expected {n_rows} matplotlib Axes (one per subplot)"
+        )
+    return axes[0].figure, axes
+
+
+def finish(fig: Figure, axes, title: str, path, *, own: bool):
+    """Title the figure (its suptitle, or the first of the caller's axes), then write it to
+    ``path`` and return the path, or return the figure when there is no path."""
+    if own:
+        fig.suptitle(title, fontsize=TITLE_FONTSIZE)
+    elif title:
+        axes[0].set_title(title, fontsize=TITLE_FONTSIZE)
+    return fig if path is None else save_figure(fig, path)
 
 
 def wrap_title(text: str, width: int = TITLE_CHARS) -> str:
@@ -235,6 +263,10 @@ def _render(fig: Figure, path: Path, fmt: str) -> None:
 
 def _check_labels(result: SimulationResult, state_labels, units) -> tuple[list[str], list[str]]:
     n = result.x.shape[1]
+    if state_labels is None:
+        state_labels = result_columns(result)["x"]
+    if units is None:
+        units = [""] * n
     labels = [str(s) for s in state_labels]
     units = [str(s) for s in units]
     if len(labels) != n:
@@ -262,9 +294,10 @@ def _t(result: SimulationResult) -> np.ndarray:
 
 def plot_fault_estimate(
     result: SimulationResult,
-    path,
+    path=None,
     *,
-    title: str,
+    title: str = "",
+    ax=None,
     fault_unit: str | Sequence[str] = "",
     time_unit: str = "s",
     fault_onset: float | None = None,
@@ -283,8 +316,8 @@ def plot_fault_estimate(
     times its span on either side (a diverged run, a large transient), the y axis is limited to
     that band and the subplot states the full range of ``μ̂``; ``None`` always autoscales.
     ``fault_unit``: one unit for every channel, or one per channel; ``channel_names``: the
-    faulted inputs' names, shown next to ``μ`` on each axis.
-    Returns ``path`` as a :class:`~pathlib.Path`.
+    faulted inputs' names, shown next to ``μ`` on each axis. ``ax``: the axes to draw on (one
+    per channel). Returns ``path`` as a :class:`~pathlib.Path`, or the Figure without a path.
     """
     t = _t(result)
     m = result.mu.shape[1]
@@ -297,19 +330,19 @@ def plot_fault_estimate(
         raise ShapeError(
             f"fault_unit has {len(f_units)} and channel_names {len(names)} entries; expected {m}"
         )
-    fig, axes = new_figure(max(m, 1))
+    fig, axes = figure_axes(max(m, 1), ax)
     if m == 0:
         _note(axes[0], "no fault channels")
     for j in range(m):
-        ax = axes[j]
+        a = axes[j]
         mu = _finite_or_nan(result.mu[:, j])
         muhat = _finite_or_nan(result.muhat[:, j])
         sub = f"_{{{j + 1}}}" if m > 1 else ""
-        _line(ax, t, mu, color=_MU_COLOUR, linewidth=1.4, zorder=3, label=rf"fault $\mu{sub}$")
+        _line(a, t, mu, color=_MU_COLOUR, linewidth=1.4, zorder=3, label=rf"fault $\mu{sub}$")
         has_est = bool(np.any(np.isfinite(muhat)))
         if has_est:
             _line(
-                ax,
+                a,
                 t,
                 muhat,
                 color=_EST_COLOUR,
@@ -318,18 +351,17 @@ def plot_fault_estimate(
                 label=rf"estimate $\hat\mu{sub}$",
             )
         elif not _too_short(result):
-            _note(ax, "no estimate")
-        _short_run_note(ax, result)
-        _mark_events(ax, result, onset, label=True)
+            _note(a, "no estimate")
+        _short_run_note(a, result)
+        _mark_events(a, result, onset, label=True)
         if has_est and clip_factor is not None:
-            _clip_to_fault(ax, mu, muhat, clip_factor)
+            _clip_to_fault(a, mu, muhat, clip_factor)
         label = rf"$\mu{sub}$" + (f" ({tex_safe(names[j])})" if names[j] else "")
-        ax.set_ylabel(with_unit(label, f_units[j]))
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper left", fontsize=8, framealpha=0.85)
+        a.set_ylabel(with_unit(label, f_units[j]))
+        a.grid(True, alpha=0.3)
+        a.legend(loc="upper left", fontsize=8, framealpha=0.85)
     _set_time_axis(axes[-1], result, time_unit)
-    fig.suptitle(_title(result, title), fontsize=TITLE_FONTSIZE)
-    return save_figure(fig, path)
+    return finish(fig, axes, _title(result, title), path, own=ax is None)
 
 
 def _clip_to_fault(ax, mu: np.ndarray, muhat: np.ndarray, factor: float) -> None:
@@ -358,11 +390,12 @@ def _clip_to_fault(ax, mu: np.ndarray, muhat: np.ndarray, factor: float) -> None
 
 def plot_state_errors(
     result: SimulationResult,
-    path,
+    path=None,
     *,
-    title: str,
-    state_labels: Sequence[str],
-    units: Sequence[str],
+    title: str = "",
+    state_labels: Sequence[str] | None = None,
+    units: Sequence[str] | None = None,
+    ax=None,
     time_unit: str = "s",
 ) -> Path:
     """The observer state error ``x̂ − x`` per state (Figs. 3/4 bottom); write a PNG.
@@ -370,42 +403,43 @@ def plot_state_errors(
     ``result.x`` and ``result.xhat`` are (n_t, n); ``state_labels`` and ``units`` have one
     entry per state (``""`` or ``"—"`` for a dimensionless state). Without a state estimate
     (``xhat`` of width 0 or all NaN) the figure says "no state estimate". The fault onset and a
-    divergence are marked as in :func:`plot_fault_estimate`. Returns ``path``.
+    divergence are marked as in :func:`plot_fault_estimate`. ``state_labels`` default to the
+    run's declared state names, ``units`` to none; ``ax``: one Axes per state (one Axes
+    when there is no state estimate). Returns ``path``, or the Figure without a path.
     """
     labels, units = _check_labels(result, state_labels, units)
     t = _t(result)
     n = len(labels)
     onset = detect_fault_onset(result)
     if not _has_state_estimate(result):
-        fig, axes = new_figure(1, height=3.0)
+        fig, axes = figure_axes(1, ax, height=3.0)
         _note(axes[0], "no state estimate")
         _set_time_axis(axes[0], result, time_unit)
-        fig.suptitle(_title(result, title), fontsize=TITLE_FONTSIZE)
-        return save_figure(fig, path)
-    fig, axes = new_figure(n)
+        return finish(fig, axes, _title(result, title), path, own=ax is None)
+    fig, axes = figure_axes(n, ax)
     err = _finite_or_nan(result.xhat) - _finite_or_nan(result.x)
     for j in range(n):
-        ax = axes[j]
+        a = axes[j]
         name = tex_safe(labels[j])
-        _line(ax, t, err[:, j], color=_EST_COLOUR, linewidth=1.1, label="estimate − actual")
-        ax.axhline(0.0, color="black", linewidth=0.6, alpha=0.5)
-        _short_run_note(ax, result)
-        _mark_events(ax, result, onset, label=(j == 0))
-        ax.set_ylabel(with_unit(f"error {name}", units[j]), fontsize=9)
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8, framealpha=0.85)
+        _line(a, t, err[:, j], color=_EST_COLOUR, linewidth=1.1, label="estimate − actual")
+        a.axhline(0.0, color="black", linewidth=0.6, alpha=0.5)
+        _short_run_note(a, result)
+        _mark_events(a, result, onset, label=(j == 0))
+        a.set_ylabel(with_unit(f"error {name}", units[j]), fontsize=9)
+        a.grid(True, alpha=0.3)
+        a.legend(loc="upper right", fontsize=8, framealpha=0.85)
     _set_time_axis(axes[-1], result, time_unit)
-    fig.suptitle(_title(result, title), fontsize=TITLE_FONTSIZE)
-    return save_figure(fig, path)
+    return finish(fig, axes, _title(result, title), path, own=ax is None)
 
 
 def plot_states(
     result: SimulationResult,
-    path,
+    path=None,
     *,
-    title: str,
-    state_labels: Sequence[str],
-    units: Sequence[str],
+    title: str = "",
+    state_labels: Sequence[str] | None = None,
+    units: Sequence[str] | None = None,
+    ax=None,
     time_unit: str = "s",
 ) -> Path:
     """Actual (solid) and estimated (dotted) states, one subplot per state (Fig. 6); a PNG.
@@ -413,7 +447,8 @@ def plot_states(
     Without a state estimate only the actual states are drawn and each subplot's legend says
     "no estimate". When ``result.meta["region"]`` (the T–S model's premise box, one
     ``(lo, hi)`` per state) is given, its bounds that fall inside the plotted range are drawn
-    as thin grey lines. Returns ``path``.
+    as thin grey lines. ``state_labels``, ``units`` and ``ax`` as in :func:`plot_state_errors`.
+    Returns ``path``, or the Figure without a path.
     """
     labels, units = _check_labels(result, state_labels, units)
     t = _t(result)
@@ -421,14 +456,14 @@ def plot_states(
     has_est = _has_state_estimate(result)
     onset = detect_fault_onset(result)
     region = result.meta.get("region") if isinstance(result.meta, dict) else None
-    fig, axes = new_figure(max(n, 1))
+    fig, axes = figure_axes(max(n, 1), ax)
     for j in range(n):
-        ax = axes[j]
         name = tex_safe(labels[j])
-        _line(ax, t, result.x[:, j], color=_MU_COLOUR, linewidth=1.3, label=f"{name} actual")
+        a = axes[j]
+        _line(a, t, result.x[:, j], color=_MU_COLOUR, linewidth=1.3, label=f"{name} actual")
         if has_est:
             _line(
-                ax,
+                a,
                 t,
                 result.xhat[:, j],
                 color=_EST_COLOUR,
@@ -437,16 +472,15 @@ def plot_states(
                 label=f"{name} estimate",
             )
         else:
-            ax.plot([], [], " ", label="no estimate")
-        _short_run_note(ax, result)
-        _mark_events(ax, result, onset, label=(j == 0))
-        _draw_region(ax, region, j)
-        ax.set_ylabel(with_unit(name, units[j]))
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8, framealpha=0.85)
+            a.plot([], [], " ", label="no estimate")
+        _short_run_note(a, result)
+        _mark_events(a, result, onset, label=(j == 0))
+        _draw_region(a, region, j)
+        a.set_ylabel(with_unit(name, units[j]))
+        a.grid(True, alpha=0.3)
+        a.legend(loc="upper right", fontsize=8, framealpha=0.85)
     _set_time_axis(axes[-1], result, time_unit)
-    fig.suptitle(_title(result, title), fontsize=TITLE_FONTSIZE)
-    return save_figure(fig, path)
+    return finish(fig, axes, _title(result, title), path, own=ax is None)
 
 
 def _draw_region(ax, region, j: int) -> None:

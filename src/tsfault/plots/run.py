@@ -15,10 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from tsfault.errors import DataColumnError, DataFileError, InvalidValueError
+from tsfault.errors import DataFileError, InvalidValueError
+from tsfault.io.run_folder import result_from_columns
 from tsfault.io.trajectory import read_trajectory
 from tsfault.plots.core import FORMATS, plot_fault_estimate, plot_state_errors, plot_states
-from tsfault.sim.columns import channel_columns, result_columns
+from tsfault.sim.columns import result_columns
 from tsfault.sim.result import SimulationResult
 
 
@@ -76,16 +77,6 @@ def write_figures(
     return paths
 
 
-def _names_from_header(header) -> dict[str, tuple[str, ...]]:
-    """Default names (``x1..``, ``u1..``, ``y1..``) counted from a header without metrics."""
-    count = {k: sum(1 for c in header if c.startswith(k) and c[len(k) :].isdigit()) for k in "xuy"}
-    return {
-        "states": tuple(f"x{j + 1}" for j in range(count["x"])),
-        "inputs": tuple(f"u{j + 1}" for j in range(count["u"])),
-        "outputs": tuple(f"y{j + 1}" for j in range(count["y"])),
-    }
-
-
 def load_run(folder: str | Path) -> tuple[SimulationResult, dict]:
     """``(result, metrics)`` of a run folder written by ``simulate``, ``run`` or ``estimate``."""
     folder = Path(folder)
@@ -101,35 +92,4 @@ def load_run(folder: str | Path) -> tuple[SimulationResult, dict]:
         raise DataFileError(f"{mpath}: not a metrics file of tsfault ({exc})") from None
     if not isinstance(metrics, dict):
         raise DataFileError(f"{mpath}: not a metrics file of tsfault (not a JSON object)")
-    names = metrics.get("channels") or _names_from_header(list(cols))
-    blocks = channel_columns(names["states"], names["inputs"], names["outputs"])
-    n_t = cols["t"].shape[0]
-
-    def block(key: str, *, optional: bool = False) -> np.ndarray:
-        missing = [c for c in blocks[key] if c not in cols]
-        if missing and optional:
-            return np.empty((n_t, 0))
-        if missing:
-            raise DataColumnError(f"{traj}: no column {missing[0]!r} of the run's {key} block")
-        return (
-            np.column_stack([cols[c] for c in blocks[key]]) if blocks[key] else np.empty((n_t, 0))
-        )
-
-    t = cols["t"]
-    diverged = bool(metrics.get("diverged", False))
-    result = SimulationResult(
-        t=t,
-        x=block("x"),
-        xhat=block("xhat", optional=True),
-        u=block("u"),
-        y=block("y"),
-        mu=block("mu"),
-        muhat=block("muhat"),
-        status="diverged" if diverged else "ok",
-        message=metrics.get("message") or "",
-        diverged_at=metrics.get("diverged_at"),
-        dt=float(metrics.get("dt") or (t[1] - t[0] if n_t > 1 else 0.0)),
-        steps=int(metrics.get("steps") or max(n_t - 1, 0)),
-        meta={"names": {k: tuple(v) for k, v in names.items()}},
-    )
-    return result, metrics
+    return result_from_columns(cols, metrics, where=traj), metrics

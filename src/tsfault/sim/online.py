@@ -37,8 +37,11 @@ class OnlineEstimator:
     ``step(u, y, x=None)`` takes the samples at the next time (the first call defines
     ``t_0``) and returns ``(x̂, μ̂)``; ``x`` (recorded states) is needed only when the
     estimator takes its premise variables from the measured state (``premise_source="state"``
-    with more than one rule). A step that diverges raises :class:`InvalidValueError` and
-    leaves the estimator unusable until :meth:`reset`.
+    with more than one rule), unless ``premise_outputs`` says how to recover those states from
+    the outputs: state ``i`` -> ``(k, a, b)`` with ``y_k = a x_i + b``
+    (:func:`tsfault.sim.premise_check.output_states`). A step that diverges raises
+    :class:`InvalidValueError` and leaves the estimator unusable until :meth:`reset`.
+    :meth:`from_config` builds it from a TOML file.
     """
 
     def __init__(
@@ -49,6 +52,7 @@ class OnlineEstimator:
         dt: float,
         xhat0: ArrayLike | None = None,
         method: str = "rk4",
+        premise_outputs: dict[int, tuple[int, float, float]] | None = None,
     ):
         if estimator is None:
             raise InvalidValueError("OnlineEstimator needs an estimator")
@@ -56,12 +60,23 @@ class OnlineEstimator:
             raise InvalidValueError(f"method = {method!r}; expected one of {sorted(METHODS)}")
         n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
         self._needs_x = estimator.premise_source == "state" and estimator.model.n_rules > 1
+        self._from_y = None
+        if premise_outputs and self._needs_x:
+            idx = np.array(sorted(premise_outputs), dtype=int)
+            rows = [premise_outputs[int(i)] for i in idx]
+            self._from_y = (
+                idx,
+                np.array([r[0] for r in rows], dtype=int),
+                np.array([r[1] for r in rows], dtype=float),
+                np.array([r[2] for r in rows], dtype=float),
+            )
         scenario = Scenario(x0=(0.0,) * n, t_final=dt, dt=dt, method=method)
         self._prep = {
             mode: prepare(plant, scenario, estimator=estimator, xhat0=xhat0, mode=mode)
             for mode in (("data-x",) if self._needs_x else ("data", "data-x"))
         }
         self._plant, self._estimator, self._method = plant, estimator, method
+        self._xhat0 = xhat0
         self.dt = float(dt)
         if estimator.sample_time is not None:  # every sample is one measurement update
             update_stride(estimator, self.dt, exact_one=True)
@@ -94,6 +109,38 @@ class OnlineEstimator:
         ident = type(estimator).estimate_from is Estimator.estimate_from
         self._identity = ident and estimator.estimate(probe) is probe  # x̂ is the state
         self.reset()
+
+    @classmethod
+    def from_config(
+        cls, path, *, premise_source: str | None = None, method: str | None = None
+    ) -> OnlineEstimator:
+        """The online estimator of a TOML file's estimator (or a built-in case's), at its
+        ``dt``, ``method`` and ``xhat0``: :func:`tsfault.config.online.online_estimator`.
+        The file's ``premise_source = "state"`` (the default) becomes ``"output"`` where the
+        outputs measure the premise states (``step(u, y)`` is then enough); where they do not,
+        the error names ``premise_source = "estimate"`` and ``"output"``."""
+        from tsfault.config.online import online_estimator
+
+        return online_estimator(path, premise_source=premise_source, method=method)
+
+    @property
+    def premise_source(self) -> str:
+        """Where the rule weights come from online: ``"output"`` (recovered from ``y``),
+        ``"state"`` (``x=`` at every step), ``"estimate"`` or ``"none"`` (one rule)."""
+        if self._estimator.model.n_rules <= 1:
+            return "none"
+        if self._from_y is not None:
+            return "output"
+        return self._estimator.premise_source
+
+    def _states_from_outputs(self, y) -> np.ndarray:
+        """The premise states recovered from the outputs (``x_i = (y_k - b) / a``), zero for
+        the states no premise variable uses."""
+        assert self._from_y is not None
+        idx, k, a, b = self._from_y
+        x = np.zeros(self._shapes[2])
+        x[idx] = (self._vector("y", y, self._shapes[1][0])[k] - b) / a
+        return x
 
     def reset(self) -> None:
         """Back to the initial estimate; the next :meth:`step` is sample 0."""
@@ -149,6 +196,8 @@ class OnlineEstimator:
         if self._broken:
             raise InvalidValueError("the estimator diverged; call reset() before stepping again")
         start = self.k < 0
+        if x is None and self._from_y is not None:
+            x = self._states_from_outputs(y)
         if start or not self._load(u, y, x):
             self._load_checked(u, y, x)
             if start:  # sample 0: start the derivative estimator at rest on y_0
