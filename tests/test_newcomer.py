@@ -54,6 +54,8 @@ def test_examples_and_new_refuse_clearly(tmp_path, capsys):
     assert main(["new", "a", "--out", str(tmp_path)]) == 0
     assert main(["new", "a", "--out", str(tmp_path)]) == 2  # no silent overwrite
     assert "exists" in capsys.readouterr().err
+    assert main(["new", "b", "--from", "tanks", "--out", str(tmp_path), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["wrote"] == str(tmp_path / "b.toml")
 
 
 def _tsfault(cwd: Path, *args: str) -> subprocess.CompletedProcess:

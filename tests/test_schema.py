@@ -156,3 +156,9 @@ def test_schema_command(capsys):
     assert json.loads(capsys.readouterr().out) == schema_docs.json_schema()
     assert main(["schema", "plnt"]) == 2
     assert "did you mean 'plant'" in capsys.readouterr().err
+    assert main(["schema", "simulation", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    x0 = next(k for k in data["keys"] if k["name"] == "x0")
+    assert x0["required"] and data["table"] == "[simulation]"
+    assert main(["schema", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == schema_docs.json_schema()

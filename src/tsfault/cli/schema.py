@@ -7,6 +7,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import NoReturn
 
 from tsfault.errors import UsageError
 
@@ -29,6 +30,10 @@ def register(sub) -> None:
         "--format", choices=("text", "markdown", "json"), default="text",
         help="text (default), the docs' Markdown reference, or the JSON Schema for editors",
     )  # fmt: skip
+    s.add_argument(
+        "--json", action="store_true",
+        help="machine-readable: the table's keys as JSON (without TABLE: the JSON Schema)",
+    )  # fmt: skip
     s.set_defaults(fn=schema)
 
     e = sub.add_parser("examples", help="list the example configurations shipped with tsfault")
@@ -44,13 +49,21 @@ def register(sub) -> None:
     )  # fmt: skip
     n.add_argument("--out", metavar="DIR", default=".", help="folder to write to (default .)")
     n.add_argument("--force", action="store_true", help="replace an existing file")
+    n.add_argument("--json", action="store_true", help='print {"wrote": PATH} as JSON')
     n.set_defaults(fn=new)
 
 
 def schema(args: argparse.Namespace) -> int:
     from tsfault.config import schema_docs
 
-    if args.format == "json":
+    if args.json and args.table:
+        try:
+            data = schema_docs.table_data(args.table)
+        except KeyError:
+            _unknown_table(args.table)
+        print(json.dumps(data, indent=1, ensure_ascii=False))
+        return 0
+    if args.format == "json" or args.json:
         if args.table:
             raise UsageError("--format json prints the whole schema; leave out the table")
         sys.stdout.write(schema_docs.json_schema_text())
@@ -64,17 +77,19 @@ def schema(args: argparse.Namespace) -> int:
     try:
         print(schema_docs.table_text(args.table))
     except KeyError:
-        import difflib
-
-        from tsfault.config.schema import tables
-
-        known = list(tables())
-        close = difflib.get_close_matches(args.table.strip("[]"), known, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise UsageError(
-            f"no table {args.table!r}{hint}; the tables: {', '.join(known)}"
-        ) from None
+        _unknown_table(args.table)
     return 0
+
+
+def _unknown_table(name: str) -> NoReturn:
+    import difflib
+
+    from tsfault.config.schema import tables
+
+    known = list(tables())
+    close = difflib.get_close_matches(name.strip("[]"), known, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    raise UsageError(f"no table {name!r}{hint}; the tables: {', '.join(known)}") from None
 
 
 def list_examples(args: argparse.Namespace) -> int:
@@ -116,6 +131,9 @@ def new(args: argparse.Namespace) -> int:
         raise UsageError(f"{target} exists; choose another NAME, or replace it with --force")
     text = starter(stem, args.source)
     atomic_write(target, [text])
+    if args.json:
+        print(json.dumps({"wrote": str(target), "from": args.source}))
+        return 0
     print(f"wrote {target}")
     print(f"next: tsfault check {target}")
     return 0

@@ -58,6 +58,19 @@ def table_text(name: str) -> str:
     return "\n".join(lines)
 
 
+def table_data(name: str) -> dict[str, Any]:
+    """The table ``name`` as plain data (``tsfault schema TABLE --json``)."""
+    t = table(name)
+    keys = [
+        {"name": k.name, "type": k.type, "description": k.doc, "required": k.required,
+         "default": k.default_shown() or None, "unit": k.unit or None,
+         "choices": list(k.choices) or None, "only": {s: list(v) for s, v in k.only.items()}}
+        for k in t.keys
+    ]
+    return {"table": t.label, "name": t.name, "description": t.doc, "notes": t.notes,
+            "array": t.array, "selectors": list(t.selectors), "keys": keys}
+
+
 # Markdown ----------------------------------------------------------------------------------
 def _cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
@@ -208,4 +221,4 @@ def shipped_json_schema() -> str:
     return resources.files("tsfault").joinpath("data", SCHEMA_FILE).read_text(encoding="utf-8")
 
 
-__all__ = ["json_schema", "overview_text", "reference_markdown", "table_text"]
+__all__ = ["json_schema", "overview_text", "reference_markdown", "table_data", "table_text"]
