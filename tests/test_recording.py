@@ -88,6 +88,12 @@ def test_a_window_cut_by_less_than_one_sample_step_is_not_warned_about(robot, tm
     strided = estimate_log(setup, log(slice(None, None, 7)), method="euler")
     assert res.t[::7][-1] < hi and strided.window[1] == pytest.approx(res.t[::7][-1])
     assert not [w for w in strided.warnings if "window" in w]
+    # ... but its step is 7 dt, and the estimate is not the closed loop's: said once
+    assert [w for w in strided.warnings if "times the case's dt" in w] == [
+        "the log's step 0.007 s is 7 times the case's dt 0.001 s: the estimator integrates at "
+        "the log's step, so its estimate differs from a run at dt (a tsfault run written with "
+        "--every 1 replays at its own step)"
+    ]
     # a log that stops half a second early: the window is cut, with a warning
     short = estimate_log(setup, log(res.t <= hi - 0.5), method="euler")
     assert short.window[1] == pytest.approx(hi - 0.5)

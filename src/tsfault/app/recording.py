@@ -187,6 +187,23 @@ def _window(spec: DataSpec, setup: CaseSetup, t: np.ndarray, path) -> tuple[tupl
     return (float(t[0] + lo), float(t[0] + hi)), notes
 
 
+def _step_note(t: np.ndarray, dt: float) -> list[str]:
+    """A note when the log's step is coarser than the case's: the estimator integrates at the
+    log's step, so its estimate is not the closed loop's (a ``trajectory.csv`` written one
+    sample in N replays with N times the step; written with ``--every 1`` it replays within
+    about 1e-6 of the run, while one sample in 11 of ex2-s2 differed by 7 % in μ̂)."""
+    if t.size < 2:
+        return []
+    step = float(t[1] - t[0])
+    if step <= dt * (1 + 1e-6):
+        return []
+    return [
+        f"the log's step {step:.6g} s is {step / dt:.3g} times the case's dt {dt:g} s: the "
+        "estimator integrates at the log's step, so its estimate differs from a run at dt "
+        "(a tsfault run written with --every 1 replays at its own step)"
+    ]
+
+
 def estimate_log(
     setup: CaseSetup,
     path: str | Path,
@@ -219,6 +236,7 @@ def estimate_log(
             f"{d.max():.6g} s; line {log.line[odd]} is the first off the step {d[0]:.6g} s); "
             "give --resample DT to interpolate the log on a uniform step"
         )
+    warnings += _step_note(t, setup.scenario.dt)
     est, source, omap, notes = premise_plan(setup, spec.premise_source, "x" in blocks)
     warnings += notes
     premise_x = None

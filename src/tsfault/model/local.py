@@ -387,13 +387,20 @@ def jacobian_linearisation(
     for i, (xi, ui) in enumerate(zip(xs, us, strict=True)):
         a[i], b[i], c[i] = plant.jacobians(xi, ui)
         fi = plant.rhs(xi, ui)
-        r[i] = fi - a[i] @ xi - b[i] @ ui
-        fnorm[i] = np.linalg.norm(fi)
+        with np.errstate(over="ignore", invalid="ignore"):
+            r[i] = fi - a[i] @ xi - b[i] @ ui
+        if not (np.all(np.isfinite(r[i])) and np.all(np.isfinite(c[i]))):
+            raise InvalidValueError(
+                f"{plant.name}: at the operating point x = {xi.tolist()}, u = {ui.tolist()} of "
+                f"rule {i + 1} the plant's right-hand side, its Jacobians or the output's are "
+                "not finite (or overflow): the plant cannot be linearised there"
+            )
+        fnorm[i] = _norm(fi)
     info = LinearisationInfo(
         operating_points=xs,
         operating_inputs=us,
         affine_terms=r,
-        affine_norms=np.linalg.norm(r, axis=1),
+        affine_norms=np.array([_norm(ri) for ri in r]),
         rhs_norms=fnorm,
         kept=bool(affine),
     )
@@ -407,6 +414,12 @@ def jacobian_linearisation(
         affine=r if affine else None,
     )
     return model, info
+
+
+def _norm(v: np.ndarray) -> float:
+    """The 2-norm of ``v`` without overflow in the squares (entries up to the float range)."""
+    top = float(np.max(np.abs(v))) if v.size else 0.0
+    return top * float(np.linalg.norm(v / top)) if top > 0.0 else 0.0
 
 
 def operating_point_errors(model: TSModel, plant: NonlinearPlant, info: LinearisationInfo):
