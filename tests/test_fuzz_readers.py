@@ -398,21 +398,26 @@ run_file_text = st.one_of(
 
 @settings(PROFILE)
 @given(
-    manifest=st.one_of(st.none(), run_file_text),
+    manifest=st.one_of(st.none(), st.just("listing"), run_file_text),
     metrics=st.one_of(st.none(), run_file_text),
     trajectory=st.one_of(st.none(), run_file_text, csv_text),
 )
 def test_any_run_folder_is_read_or_refused_by_name(tmp_path, manifest, metrics, trajectory):
+    """``manifest = "listing"``: a finished manifest of tsfault's format that lists the files
+    written with their true sizes, so that the files' own contents are read."""
     from tsfault.io.run_folder import read_run
 
     folder = tmp_path / "run"
     folder.mkdir(exist_ok=True)
-    for name, text in (
-        ("manifest.json", manifest),
-        ("metrics.json", metrics),
-        ("trajectory.csv", trajectory),
-    ):
+    files = {}
+    for name, text in (("metrics.json", metrics), ("trajectory.csv", trajectory)):
         (folder / name).unlink(missing_ok=True)
         if text is not None:
             (folder / name).write_text(text, encoding="utf-8", errors="surrogatepass")
+            files[name] = (folder / name).stat().st_size
+    (folder / "manifest.json").unlink(missing_ok=True)
+    if manifest == "listing":
+        manifest = json.dumps({"format": 1, "tsfault": "x", "finished": True, "files": files})
+    if manifest is not None:
+        (folder / "manifest.json").write_text(manifest, encoding="utf-8", errors="surrogatepass")
     _named_or_result(read_run, folder)

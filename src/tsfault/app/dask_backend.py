@@ -18,8 +18,12 @@ documentation's "Studies on a cluster").
 from __future__ import annotations
 
 import contextlib
+import logging
+import signal
 import socket
 import struct
+import sys
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -92,19 +96,60 @@ def _probe(scheduler: str, seconds: float | None = None) -> None:
 
 
 @contextlib.contextmanager
+def _children_ignore_interrupts() -> Iterator[None]:
+    """SIGINT ignored while the local cluster starts its worker processes, which inherit that
+    (an ignored signal stays ignored across exec). Ctrl-C in a terminal goes to the whole
+    process group; this way only this process acts on it and closes the cluster, instead of
+    every worker printing its own KeyboardInterrupt traceback. The price: a Ctrl-C during the
+    cluster's start (a few seconds, announced on stderr) is ignored. (Blocking the signal
+    instead of ignoring it does not reach the workers: their spawner does not keep the mask.)"""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _quiet_after_interrupt() -> None:
+    """Closing a cluster under Ctrl-C makes Dask's scheduler, nanny and event loop log the
+    tasks it cancels (tracebacks of ``KeyError``, "Task exception was never retrieved"); the
+    study is stopped on purpose, so from now on this process does not show them."""
+    for name in ("distributed", "asyncio", "tornado"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+
+
+@contextlib.contextmanager
 def dask_client(scheduler: str | None, workers: int) -> Iterator[Any]:
     """A client of the cluster at ``scheduler``, or of a local cluster of ``workers``
     processes started (and closed) here; UsageError if the scheduler cannot be reached."""
     dd = require()
     if scheduler is None:
-        with (
-            dd.LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True,
-                dashboard_address=None,
-            ) as cluster,
-            dd.Client(cluster) as client,
-        ):  # fmt: skip
-            yield client
+        cluster = None
+        try:
+            print(
+                f"tsfault: starting a local Dask cluster of {workers} worker processes (Ctrl-C "
+                "stops the study once it is up)",
+                file=sys.stderr,
+            )
+            with _children_ignore_interrupts():
+                cluster = dd.LocalCluster(
+                    n_workers=workers, threads_per_worker=1, processes=True,
+                    dashboard_address=None,
+                    # the workers' own log lines (heartbeats, a nanny killing a slow worker
+                    # at close) are not the user's business; a task's error reaches the client
+                    silence_logs=logging.CRITICAL,
+                )  # fmt: skip
+            with dd.Client(cluster) as client:
+                yield client
+        except KeyboardInterrupt:
+            _quiet_after_interrupt()
+            raise
+        finally:
+            if cluster is not None:
+                cluster.close()
         return
     _probe(scheduler)
     try:

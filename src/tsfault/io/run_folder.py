@@ -106,6 +106,17 @@ class RunRecord:
     manifest: Mapping[str, Any]
 
 
+def _is_int(value: Any, equal: int | None = None) -> bool:
+    """``value`` is an int (not a bool) >= 0, and ``equal`` if given."""
+    ok = isinstance(value, int) and not isinstance(value, bool) and value >= 0
+    return ok and (equal is None or value == equal)
+
+
+def _plain_name(name: str) -> bool:
+    """A file name inside the folder itself (no path, no ``..``)."""
+    return bool(name) and name not in (".", "..") and "/" not in name and "\\" not in name
+
+
 def read_manifest(folder: str | Path) -> Mapping[str, Any]:
     """The manifest of a finished run folder; RunFolderError if there is none, if the run did
     not finish, or if a file it lists is missing or has another size (truncated)."""
@@ -122,14 +133,22 @@ def read_manifest(folder: str | Path) -> Mapping[str, Any]:
         ) from None
     except (OSError, ValueError) as exc:
         raise RunFolderError(f"{path}: unreadable manifest ({exc})") from None
-    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+    if not isinstance(manifest, dict) or not _is_int(manifest.get("format"), FORMAT):
         raise RunFolderError(f"{path}: not a tsfault manifest of format {FORMAT}")
-    if not manifest.get("finished"):
+    if manifest.get("finished") is not True:
         raise RunFolderError(
             f"{folder}: the run did not finish (started {manifest.get('started')}, "
             "stopped before its files were complete); run it again"
         )
-    for name, size in manifest.get("files", {}).items():
+    files = manifest.get("files", {})
+    if not isinstance(files, dict) or not all(
+        _plain_name(name) and _is_int(size) for name, size in files.items()
+    ):
+        raise RunFolderError(
+            f"{path}: 'files' is not a table of the folder's file names and their sizes in "
+            "bytes; the manifest is damaged: run again"
+        )
+    for name, size in files.items():
         file = folder / name
         if not file.is_file():
             raise RunFolderError(f"{folder}: {name} is listed in {MANIFEST} but missing")
@@ -152,7 +171,12 @@ def read_record(folder: str | Path) -> RunRecord:
     for name in ("metrics.json", "trajectory.csv"):
         if name not in manifest.get("files", {}):
             raise RunFolderError(f"{folder}: {MANIFEST} lists no {name}; not a run folder")
-    metrics = json.loads((folder / "metrics.json").read_text(encoding="utf-8"))
+    try:
+        metrics = json.loads((folder / "metrics.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise RunFolderError(f"{folder}: metrics.json is unreadable ({exc})") from None
+    if not isinstance(metrics, dict):
+        raise RunFolderError(f"{folder}: metrics.json is not a JSON object")
     columns = {}
     for name, values in read_trajectory(folder / "trajectory.csv").items():
         array = np.array(values, dtype=np.float64)
