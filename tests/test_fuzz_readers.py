@@ -405,7 +405,7 @@ run_file_text = st.one_of(
 def test_any_run_folder_is_read_or_refused_by_name(tmp_path, manifest, metrics, trajectory):
     """``manifest = "listing"``: a finished manifest of tsfault's format that lists the files
     written with their true sizes, so that the files' own contents are read."""
-    from tsfault.io.run_folder import read_run
+    from tsfault.app.run import read_run
 
     folder = tmp_path / "run"
     folder.mkdir(exist_ok=True)
