@@ -88,3 +88,10 @@ def test_from_an_empty_folder_new_check_run_plot_bench(tmp_path):
              "default")  # fmt: skip
     assert "mass-spring-damper" in out  # the default set's TOML case, from the shipped file
     ok("run", "pendulum_affine_s2ts", "--t-final", "1", "--out", "by-name")  # an example by name
+
+
+def test_every_example_makes_a_starting_file():
+    for ex in examples():
+        data = tomllib.loads(starter("mine", ex.name))
+        assert data["name"] == "mine", ex.name
+        assert "plant" in data and "simulation" in data, ex.name
