@@ -16,7 +16,7 @@ EXAMPLES = {
         "tsfault schema",
         "tsfault schema plant",
         "tsfault schema estimator",
-        "tsfault schema --format json > tsfault.schema.json",
+        "tsfault schema --format json",
     ),
     "examples": ("tsfault examples", "tsfault run pendulum_affine_s2ts --out out/pendulum"),
     "new": ("tsfault new mycart --from pendulum", "tsfault new tank --from tanks --out plants"),
