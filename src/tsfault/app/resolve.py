@@ -10,11 +10,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tsfault.app.case_registry import Case, get_case
-from tsfault.app.cases import CaseSetup, build_case, override_setup
 from tsfault.errors import ConfigError
-from tsfault.estimators.rsmo import SlidingModeObserver
+
+if TYPE_CHECKING:
+    from tsfault.app.cases import CaseSetup
 
 
 def is_config(spec: str | Path) -> bool:
@@ -63,6 +65,8 @@ class Target:
         """The runnable setup with the overrides of :func:`tsfault.app.cases.override_setup`
         (``dt``, ``t_final``, ``seed``, ``method``, ``noise_power``, ``tau``; None keeps the
         target's value)."""
+        from tsfault.app.cases import build_case, override_setup
+
         if self.path is None:
             return build_case(self.name, **overrides)
         from tsfault.config import build_setup
@@ -97,6 +101,8 @@ class Target:
             return head + "\n  this case has no observer gains to design or check"
         text = head + "\n" + str(setup.design())
         est = setup.estimator
+        from tsfault.estimators.rsmo import SlidingModeObserver
+
         if isinstance(est, SlidingModeObserver):
             from tsfault.design.advice import fault_bound, strategy1_text
 
@@ -119,24 +125,35 @@ def resolve(spec: str | Path) -> Target:
         ``spec`` is neither a file nor a built-in case; the message suggests the closest names.
     """
     text = str(spec)
+    path, case = locate(text)
+    from tsfault.config import load_config
+
+    if case is None:
+        config = load_config(path)
+        return Target(spec=text, name=config.name, path=path, loaded=config)
+    if path is not None:  # a built-in case written as a configuration (the wind turbine's wt-*)
+        return Target(spec=text, name=case.name, path=path, loaded=load_config(path))
+    return Target(spec=text, name=case.name, case=case)
+
+
+def locate(spec: str | Path) -> tuple[Path | None, Case | None]:
+    """Where ``spec`` points, without reading it: ``(path, None)`` for a configuration file,
+    ``(None, case)`` for a built-in case, ``(path, case)`` for a built-in case written as a
+    configuration; the errors of :func:`resolve`."""
+    text = str(spec)
     if is_config(text):
         path = example_path(text) or Path(text)
         if path.is_dir():
             raise ConfigError(f"{path}: is a folder; expected a .toml configuration file")
         if not path.is_file():
             raise ConfigError(f"{path}: no such configuration file")
-        from tsfault.config import load_config
-
-        config = load_config(path)
-        return Target(spec=text, name=config.name, path=path, loaded=config)
+        return path, None
     case = get_case(text)
-    if case.config:  # a built-in case written as a configuration (the wind turbine's wt-*)
-        from tsfault.config import load_config
+    if case.config:
         from tsfault.windturbine.configs import path as config_path
 
-        path = config_path(case.config)
-        return Target(spec=text, name=case.name, path=path, loaded=load_config(path))
-    return Target(spec=text, name=case.name, case=case)
+        return config_path(case.config), case
+    return None, case
 
 
 def build(spec: str | Path, **overrides) -> tuple[CaseSetup, str]:

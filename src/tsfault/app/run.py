@@ -48,7 +48,7 @@ class Run:
     manifest: Mapping[str, Any] | None = None
     warnings: tuple[str, ...] = ()
     columns: Mapping[str, np.ndarray] | None = field(default=None, repr=False, compare=False)
-    setup: Any = field(default=None, repr=False, compare=False)
+    setup: Any = field(default=None, repr=False, compare=False)  # None for a stored run
 
     @property
     def trajectory(self) -> Mapping[str, np.ndarray]:
@@ -149,8 +149,7 @@ def run(case_or_toml: str | Path, *, warn: bool = True, ftc=None, **overrides) -
     :class:`~tsfault.control.ftc.FTC` request. ``warn``: issue the run's warnings as Python
     warnings (they are in ``Run.warnings`` either way). A diverged run is returned
     (``metrics["status"] == "diverged"``), not raised."""
-    from tsfault.app.resolve import resolve
-    from tsfault.app.runner import run_setup
+    from tsfault.app import run_cache
 
     unknown = sorted(set(overrides) - set(OVERRIDES))
     if unknown:
@@ -158,28 +157,30 @@ def run(case_or_toml: str | Path, *, warn: bool = True, ftc=None, **overrides) -
             f"tsfault.run() got the override(s) {', '.join(unknown)}; expected "
             f"{', '.join(OVERRIDES)} or ftc"
         )
-    target = resolve(case_or_toml)
-    setup = target.setup(**overrides)
-    notes = list(target.warnings())
-    result, metrics = run_setup(setup, case=target.name, ftc=ftc)
-    quality = quality_warning(metrics, setup, str(case_or_toml), ftc=ftc)
+    ran = run_cache.run(str(case_or_toml), overrides, ftc=ftc)  # a stored run, or prepared now
+    notes = list(ran.warnings)
+    quality = quality_warning(ran.metrics, ran.setup, str(case_or_toml), ftc=ftc)
     if quality is not None:
         notes.append(quality)
     if warn:
         for text in notes:
             warnings.warn(text, UserWarning, stacklevel=2)
-    return Run(result, run_folder.frozen_record(metrics), warnings=tuple(notes), setup=setup)
+    setup = None if ran.cached else ran.setup()  # a stored run built no setup
+    record = run_folder.frozen_record(ran.metrics)
+    return Run(ran.result, record, warnings=tuple(notes), setup=setup)
 
 
-def quality_warning(metrics: dict, setup, spec: str, *, ftc=None) -> str | None:
+def quality_warning(metrics: dict, setup_of, spec: str, *, ftc=None) -> str | None:
     """On a ``poor`` or ``useless`` run: add ``noise_gain`` (the estimator's noise gain along
     this run, :func:`tsfault.analysis.noise_gain.noise_gain`) to ``metrics`` and return the
-    warning, which names it and the tune command; else None."""
+    warning, which names it and the tune command; else None. ``setup_of()`` is the run's
+    setup (built only here for a stored run, :mod:`tsfault.app.run_cache`)."""
     from tsfault.analysis.quality import warning_text
 
     if metrics.get("quality") not in ("poor", "useless"):
         return None
     noise = None
+    setup = setup_of()
     if ftc is None and getattr(setup, "ftc", None) is None:
         from tsfault.analysis.noise_gain import noise_gain
 

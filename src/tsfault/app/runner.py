@@ -6,15 +6,17 @@ import contextlib
 import functools
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from tsfault.app.cases import CaseSetup
 from tsfault.io.run_folder import recording
 from tsfault.io.trajectory import default_every, write_json, write_trajectory
 from tsfault.metrics import summarise
-from tsfault.sim.batch import Batch
 from tsfault.sim.result import SimulationResult
-from tsfault.sim.simulate import simulate
+
+if TYPE_CHECKING:  # the simulator is imported when a run needs it (a cached run does not)
+    from tsfault.app.cases import CaseSetup
+    from tsfault.sim.batch import Batch
+    from tsfault.sim.simulate import Prepared
 
 
 def run_setup(
@@ -24,6 +26,7 @@ def run_setup(
     extra: dict[str, Any] | None = None,
     batch: Batch | None = None,
     ftc=None,
+    remember: Callable[[Prepared], Any] | None = None,
 ) -> tuple[SimulationResult, dict[str, Any]]:
     """Simulate ``setup`` and return ``(result, metrics)`` (the ``metrics.json`` record).
 
@@ -32,6 +35,8 @@ def run_setup(
     ``ftc`` (:class:`~tsfault.control.ftc.FTC`, else ``setup.ftc``): the run is the
     compensated loop, and the metrics gain the ``ftc`` object of
     :func:`tsfault.app.ftc_runs.compare` (the fault-free and uncompensated loops run beside it).
+    ``remember(prep)`` is given the prepared run before it runs (the run cache,
+    :func:`tsfault.app.run_cache.remember`).
     """
     ftc = ftc if ftc is not None else getattr(setup, "ftc", None)
     ftc_metrics = None
@@ -50,34 +55,46 @@ def run_setup(
             plot_ftc, results, setup.plant, setup.controller, ftc_metrics
         )
     elif batch is None:
-        result = simulate(
-            setup.plant,
-            setup.scenario,
-            estimator=setup.estimator,
-            controller=setup.controller,
-            xhat0=setup.xhat0,
-        )
+        result = _simulate(setup, remember)
     else:
         if setup.estimator is not batch.estimator or setup.controller is not batch.controller:
             raise ValueError("run_setup: the batch was built for another estimator or controller")
         result = batch.simulate(setup.scenario, plant=setup.plant, xhat0=setup.xhat0)
     metrics = summarise(
-        result,
-        case=case,
-        window=setup.eval_window,
-        extra={
-            "seed": setup.scenario.seed,
-            "noise_power": getattr(setup.scenario.process_noise, "power", 0.0),
-            "noise": noise_used(setup.plant, setup.scenario),
-            "tau": None if setup.estimator is None else setup.estimator.tau,
-            **{k: result.meta[k] for k in ("parametric_fault",) if k in result.meta},
-            **setup.notes,
-            **(extra or {}),
-        },
+        result, case=case, window=setup.eval_window, extra=run_extra(setup, result.meta, extra)
     )
     if ftc_metrics is not None:
         metrics["ftc"] = ftc_metrics
     return result, metrics
+
+
+def _simulate(setup: CaseSetup, remember) -> SimulationResult:
+    from tsfault.sim.simulate import METHODS, prepare, run_prepared, simulate
+
+    if remember is None or setup.scenario.method not in METHODS:  # radau: no compiled loop
+        return simulate(setup.plant, setup.scenario, estimator=setup.estimator,
+                        controller=setup.controller, xhat0=setup.xhat0)  # fmt: skip
+    prep = prepare(setup.plant, setup.scenario, estimator=setup.estimator,
+                   controller=setup.controller, xhat0=setup.xhat0)  # fmt: skip
+    remember(prep)
+    return run_prepared(prep)
+
+
+def run_extra(
+    setup: CaseSetup, result_meta: dict[str, Any], extra: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """What ``metrics.json`` adds to :func:`~tsfault.metrics.summarise` for a run of
+    ``setup``: seed, noise, τ, a parametric fault's reference (from ``result_meta``), the
+    setup's notes and ``extra``."""
+    return {
+        "seed": setup.scenario.seed,
+        "noise_power": getattr(setup.scenario.process_noise, "power", 0.0),
+        "noise": noise_used(setup.plant, setup.scenario),
+        "tau": None if setup.estimator is None else setup.estimator.tau,
+        **{k: result_meta[k] for k in ("parametric_fault",) if k in result_meta},
+        **setup.notes,
+        **(extra or {}),
+    }
 
 
 def noise_used(plant, sc) -> dict[str, Any]:

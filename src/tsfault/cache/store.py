@@ -123,7 +123,7 @@ def write_entry(path: Path, meta: dict[str, Any], arrays: dict[str, np.ndarray])
     if "meta" in arrays:
         raise ValueError("an entry's array may not be named 'meta'")
     content = {k: np.asarray(v) for k, v in arrays.items()}
-    content["meta"] = np.array(json.dumps(meta, sort_keys=True, allow_nan=False))
+    content["meta"] = np.array(json.dumps(meta, allow_nan=False))  # key order kept
     try:
         with atomic_path(path) as tmp, open(tmp, "xb") as fh:
             np.savez(fh, **content)

@@ -21,10 +21,28 @@ output ``2 x + x'`` (relative degree 1), with its exact sector-nonlinearity T–
 (``mass_spring_damper_s2.toml``) and strategy 1 (``mass_spring_damper_s1.toml``).
 """
 
-from tsfault.config.load import Config, build_setup, load_config
-from tsfault.config.report import check_report, design_report
-from tsfault.config.run import run_config
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
 from tsfault.errors import ConfigError
+
+if TYPE_CHECKING:
+    from tsfault.config.load import Config, build_setup, load_config
+    from tsfault.config.report import check_report, design_report
+    from tsfault.config.run import run_config
+
+#: The API, imported on first use: ``tsfault.config.examples`` (a name lookup) does not pull
+#: in the equation parser and sympy.
+_API = {
+    "Config": "tsfault.config.load",
+    "build_setup": "tsfault.config.load",
+    "load_config": "tsfault.config.load",
+    "check_report": "tsfault.config.report",
+    "design_report": "tsfault.config.report",
+    "run_config": "tsfault.config.run",
+}
 
 __all__ = [
     "Config",
@@ -35,3 +53,12 @@ __all__ = [
     "load_config",
     "run_config",
 ]
+
+
+def __getattr__(name: str):
+    module = _API.get(name)
+    if module is None:
+        raise AttributeError(f"module 'tsfault.config' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value

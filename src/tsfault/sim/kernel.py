@@ -35,3 +35,13 @@ class Kernel:
     def signal(self, R: np.ndarray, name: str) -> np.ndarray:
         b = self.record[name]
         return R[:, b.offset : b.stop]
+
+    def run(self, s0, dt: float, n_steps: int, method: int, stride: int, ustride: int, bound, sig):
+        """The compiled loop from ``s0``: ``(S, R, status, k_fail, i_fail, s_last)``.
+        ``method``: :data:`tsfault.sim.runtime.EULER` or ``RK4``; ``stride``: record every
+        ``stride``-th step; ``ustride``: steps per discrete update (0: none); ``sig``: the
+        :class:`~tsfault.sim.signals.Signals`."""
+        return self.module.run(
+            s0, float(dt), int(n_steps), int(method), int(stride), int(ustride), bound, self.pf,
+            self.pi, sig,
+        )  # fmt: skip

@@ -167,18 +167,15 @@ class Prepared:
 
     def _run(self, s0, dt, n_steps, method, stride, signals):
         sc = self.scenario
-        return self.kernel.module.run(
+        dt = float(sc.dt if dt is None else dt)
+        return self.kernel.run(
             self.s0 if s0 is None else s0,
-            float(sc.dt if dt is None else dt),
+            dt,
             int(sc.n_steps if n_steps is None else n_steps),
             METHODS[sc.method if method is None else method],
             int(sc.record_stride if stride is None else stride),
-            update_stride(self.estimator, float(sc.dt if dt is None else dt))
-            if self.kernel.has_update
-            else 0,
+            update_stride(self.estimator, dt) if self.kernel.has_update else 0,
             self.bound,
-            self.kernel.pf,
-            self.kernel.pi,
             self.signals if signals is None else signals,
         )
 
