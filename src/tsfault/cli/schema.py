@@ -18,7 +18,7 @@ EXAMPLES = {
         "tsfault schema estimator",
         "tsfault schema --format json",
     ),
-    "examples": ("tsfault examples", "tsfault run pendulum_affine_s2ts --out out/pendulum"),
+    "examples": ("tsfault examples", "tsfault examples --json"),
     "new": ("tsfault new mycart --from pendulum", "tsfault new tank --from tanks --out plants"),
 }
 
