@@ -45,6 +45,7 @@ SLOW = frozenset(
         "tests/test_parallel.py::test_reproduce_killed_midway_leaves_whole_files_and_resumes",
         "tests/test_reproduce_bench.py::test_reproduce_with_bench_adds_the_section_and_the_files",
         "tests/test_schema_cli.py::test_the_schema_case_runs_through_every_command",
+        "tests/test_study_store.py::test_bench_resume_after_an_edit_refuses_and_names_the_key",
         "tests/test_symbolic_budget.py::test_check_pitch_loop_within_budget_prints_progress",
         "tests/test_symbolic_budget.py::test_pitch_loop_inverse_is_exact_without_cancel",
         "tests/test_uio.py::test_one_rule_equals_the_textbook_lti_uio[m1-p2]",

@@ -147,3 +147,19 @@ def test_montecarlo_resume_after_an_edit_refuses_and_names_the_key(tmp_path, cap
     assert main([*args, "--resume"]) == 2
     err = capsys.readouterr().err
     assert "amplitude: -0.5 → -5.0" in err and "holds another study" in err
+
+
+def test_bench_resume_after_an_edit_refuses_and_names_the_key(tmp_path, capsys):
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[1] / "examples" / "mass_spring_damper_s2.toml"
+    case = tmp_path / "msd.toml"
+    case.write_text(src.read_text())
+    out = tmp_path / "bench"
+    args = ["bench", "--case", str(case), "--estimator", "s2", "--t-final", "0.3", "--jobs", "1"]
+    assert main([*args, "--out", str(out)]) == 0
+    case.write_text(src.read_text().replace("amplitude = -0.5", "amplitude = -5.0"))
+    capsys.readouterr()
+    assert main([*args, "--out", str(out), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "amplitude: -0.5 → -5.0" in err and "holds another study" in err
