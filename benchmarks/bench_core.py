@@ -7,14 +7,16 @@ Rows (the "Done when" table of the estimator-interface issue):
 2. First run of a new plant: ``tsfault run examples/mass_spring_damper_s2.toml`` in a new
    process with an empty cache folder (generation, numba compilation and LMI design included),
    against the same command once the cache is warm.
-3. The same setup in a new process: the whole ``tsfault simulate ex2-s2`` with a warm cache
-   (best of 3), against ``python -c "import numpy"`` (the floor of any Python process).
+3. Commands in a new process, warm and cold (``bench_startup.py``, printed as a second
+   table): ``simulate ex2-s2`` and ``run examples/pendulum_affine_s2ts.toml`` warm against
+   ``python -c "import numpy, numba"``, with numba's own loading and without the run cache,
+   the pendulum's first run, and with ``--reproduce`` a cold and a warm ``tsfault reproduce``.
 4. ``tsfault montecarlo ex2-s2 --runs 100 --jobs 2 --x0-spread 0.05`` (ex2-s2 is noise-free,
    so the study draws x0) against 100 × one hand-loop run (RK4, the study's method) ÷ 2 cores.
 5. ``OnlineEstimator.step`` on ex2-s2 (9 rules, dt = 1 ms, RK4) per sample, against the plain
    numpy update of the same estimator in ``bench_online.py``.
 
-    python benchmarks/bench_core.py [--skip-montecarlo]
+    python benchmarks/bench_core.py [--skip-montecarlo] [--reproduce]
 
 Ratios depend on the machine and its load; they are printed, never asserted.
 """
@@ -32,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from bench_online import one_pass, plain_online
+from bench_startup import print_rows, startup_rows
 from handloop_ex2 import run_handwritten
 from tsfault.app.cases import build_case
 from tsfault.sim.online import OnlineEstimator
@@ -68,12 +71,6 @@ def row_first_run(tmp: Path) -> tuple[float, float]:
     cold = _wall(cmd, env)
     warm = _wall(cmd, env, repeat=2)
     return cold, warm
-
-
-def row_new_process(tmp: Path) -> tuple[float, float]:
-    cmd = [*TSFAULT, "simulate", "ex2-s2", "--out", str(tmp / "sim")]
-    _wall(cmd)  # make sure this setup is in the cache
-    return _wall(cmd, repeat=3), _wall([sys.executable, "-c", "import numpy"], repeat=3)
 
 
 def row_montecarlo(tmp: Path) -> tuple[float, float]:
@@ -117,6 +114,7 @@ def row_online() -> tuple[float, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--skip-montecarlo", action="store_true", help="skip row 4 (slowest)")
+    ap.add_argument("--reproduce", action="store_true", help="also time tsfault reproduce")
     args = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as d:
@@ -128,9 +126,7 @@ def main() -> None:
         rows.append(("first run of a new plant (TOML), whole command", cold,
                      "same command, warm cache", warm, cold / 10.0,
                      "<= 10 s (÷ 10 s)"))  # fmt: skip
-        sim, floor = row_new_process(tmp)
-        rows.append(("tsfault simulate ex2-s2, new process", sim, "python -c 'import numpy'",
-                     floor, sim / 1.5, "<= 1.5 s (÷ 1.5 s)"))  # fmt: skip
+        startup = startup_rows(tmp, reproduce=args.reproduce)
         if not args.skip_montecarlo:
             mc, base = row_montecarlo(tmp)
             rows.append(("montecarlo ex2-s2 --runs 100 --jobs 2", mc,
@@ -145,6 +141,8 @@ def main() -> None:
         unit = (lambda v: f"{v * 1e6:9.2f} us") if val < 1e-3 else (lambda v: f"{v:9.3f} s ")
         print(f"{what:48s} {unit(val):>11s}  {base_name:34s} {unit(base):>11s}"
               f" {score:7.2f}  {target}")  # fmt: skip
+    print()
+    print_rows(startup)
 
 
 if __name__ == "__main__":

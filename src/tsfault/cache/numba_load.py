@@ -39,6 +39,7 @@ def light_loading(module: ModuleType) -> None:
     with ``TSFAULT_NUMBA_LIGHT_LOAD=0``."""
     if not _light_enabled():
         return
+    kernel = module.__name__.startswith("tsfault_kernels.")
     for value in vars(module).values():
         cache = getattr(value, "_cache", None)
         if not (
@@ -48,13 +49,13 @@ def light_loading(module: ModuleType) -> None:
         ):
             continue
 
-        def load_overload(sig, target_context, cache=cache):
+        def load_overload(sig, target_context, cache=cache, kernel=kernel):
             from numba.core.runtime import rtsys
 
             rtsys.initialize(target_context)  # what running the loaded code needs
             with cache._guard_against_spurious_io_errors():
                 out = cache._load_overload(sig, target_context)
-            _STATS["loaded"] += out is not None
+            _STATS["loaded"] += kernel and out is not None
             return out
 
         cache.load_overload = load_overload
@@ -97,5 +98,5 @@ event.register("numba:compile", _CompileTimer())
 def stats() -> dict[str, float]:
     """``{"compiled", "compile_s", "loaded"}``: the generated kernels this process compiled
     (top-level numba compilations of ``tsfault_kernels.*`` functions), the seconds numba spent
-    on them, and the compiled functions (kernels and tsfault's own) it loaded from the cache."""
+    on them, and the kernel functions it loaded from the cache."""
     return dict(_STATS)

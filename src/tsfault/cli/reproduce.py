@@ -71,6 +71,10 @@ def run(args: argparse.Namespace) -> int:
     print()
     for c in rep.claims:
         print(f"[{c.verdict}] {c.source}: {c.claim}")
+    k = rep.kernels
+    if k:
+        print(f"\nkernels: {k['compiled']} compiled ({k['compile_s']:.1f} s of numba compilation, "
+              f"all workers), {k['loaded']} loaded from the cache")  # fmt: skip
     print(f"\nwrote {rep.out / 'summary.json'} ({len(rep.summary)} cases) and {rep.report}")
     if rep.bench is not None:
         print(

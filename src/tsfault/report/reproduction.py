@@ -7,16 +7,17 @@ import functools
 import json
 import platform
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from tsfault import __version__
+from tsfault.app import run_cache
 from tsfault.app.case_registry import get_case, paper_cases
-from tsfault.app.cases import build_case
 from tsfault.app.parallel import parallel_map
-from tsfault.app.runner import WHAT_RAN, run_setup, write_run
+from tsfault.app.runner import WHAT_RAN, write_run
+from tsfault.cache import numba_load
 from tsfault.errors import InvalidValueError, RunFolderError
 from tsfault.io.run_folder import read_manifest, recording
 from tsfault.io.trajectory import write_json
@@ -47,6 +48,9 @@ class Reproduction:
     report: Path
     out: Path
     bench: Any = None  # the BenchResult of ``bench=True``, else None
+    #: the kernels the cases compiled (``compiled``, numba's ``compile_s``) and the compiled
+    #: functions they loaded from the cache (``loaded``), over every worker
+    kernels: dict[str, float] = field(default_factory=dict)
 
 
 def paper_notes() -> str:
@@ -60,7 +64,9 @@ def run_one(name: str, out: Path, *, every: int = 10, figures: bool = True) -> t
     case = get_case(name)
     u = UNITS[case.example]
     extra = {"description": case.description, "fault_unit": u["fault"], "state_units": u["units"]}
-    result, metrics = run_setup(build_case(name), case=name, extra=extra)
+    ran = run_cache.run(name, {})  # a stored run, or prepared now (and stored)
+    result, metrics = ran.result, ran.metrics
+    metrics.update(extra)  # where run_setup(..., extra=extra) puts them: last
     what = {**{k: metrics[k] for k in WHAT_RAN if k in metrics}, "every": every}
     with recording(out, what) as written:
         written += write_run(result, metrics, out, every=every, manifest=False)
@@ -177,8 +183,13 @@ def _tuned(tuned) -> tuple[dict, str] | None:
     return read_record(tuned), str(tuned)
 
 
-def _run_named(name: str, *, out: Path, every: int) -> tuple[dict, list]:
-    return run_one(name, out / name, every=every)
+def _run_named(name: str, *, out: Path, every: int) -> tuple[dict, list, dict]:
+    """:func:`run_one`, and what this process compiled and loaded for it
+    (:func:`tsfault.cache.numba_load.stats`)."""
+    before = numba_load.stats()
+    metrics, figs = run_one(name, out / name, every=every)
+    after = numba_load.stats()
+    return metrics, figs, {k: after[k] - before[k] for k in after}
 
 
 def reproduce(
@@ -237,8 +248,12 @@ def reproduce(
         results = parallel_map(
             run, names, jobs=jobs, progress=progress, done=done, first_here=False
         )
-        summary = [metrics for metrics, _figs in results]
-        figures = {n: figs for n, (_m, figs) in zip(names, results, strict=True)}
+        summary = [r[0] for r in results]
+        figures = {n: r[1] for n, r in zip(names, results, strict=True)}
+        kernels = {"compiled": 0, "compile_s": 0.0, "loaded": 0}
+        for r in results:  # a case kept by --resume ran nothing
+            for k, v in (r[2] if len(r) > 2 else {}).items():
+                kernels[k] += v
         board = None
         if bench:
             from tsfault.bench.study import run_bench, write_leaderboard
@@ -275,4 +290,4 @@ def reproduce(
             appendix=[reference_section(PAPER)],
         )
         written.append(report)
-    return Reproduction(summary, claims, report, out, board)
+    return Reproduction(summary, claims, report, out, board, kernels)
