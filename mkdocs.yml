@@ -26,6 +26,8 @@ markdown_extensions:
           class: mermaid
           format: !!python/name:pymdownx.superfences.fence_code_format
 # MathJax is served from the site (docs/_ext/mathjax_files.py), so the maths renders offline
+extra_css:
+  - stylesheets/extra.css
 extra_javascript:
   - javascripts/mathjax.js
   - javascripts/mathjax/tex-svg-full.js

@@ -95,7 +95,7 @@ def reference_markdown() -> str:
         "",
     ]
     for t in tables().values():
-        out += [f"## `{t.label}`", "", t.doc, ""]
+        out += [f"## `{t.label}`" if t.name else "## The top level", "", t.doc, ""]
         if t.notes:
             out += [t.notes, ""]
         variant = any(k.only for k in t.keys)
