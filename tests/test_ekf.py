@@ -342,3 +342,40 @@ def test_continuous_discrete_filter_on_recorded_data_and_online():
     np.testing.assert_allclose([m for _, m in steps], r.muhat, rtol=0, atol=1e-12)
     with pytest.raises(InvalidValueError, match="must be equal to the step"):
         OnlineEstimator(LINEAR, est, dt=5e-3)
+
+
+def test_default_p0_adds_the_prior_of_the_declared_bounds():
+    """P0 of the continuous–discrete default = the stationary covariance + diag((hi − lo)²/12)
+    on the states, scaled together with Q_f and R when there is no noise (max diag P0 = 1);
+    the Kalman–Bucy form keeps the stationary P0 (its Riccati ODE would be stiff)."""
+    bounded = replace(LINEAR, bounds=((-1.0, 1.0), (-4.0, 2.0)))
+    cd = EKF.build(bounded, MODEL, None, name="ekf", premise_source="state")
+    kb = EKF.build(bounded, MODEL, None, name="ekf", premise_source="state", form="continuous")
+    r = cd.R[0, 0] / kb.R[0, 0]  # the ratio of the two common scales
+    np.testing.assert_allclose(cd.Q_f, r * kb.Q_f, rtol=1e-9)
+    extra = cd.P0 - r * kb.P0  # = c · blkdiag(diag(2²/12, 6²/12), 0), c > 0 the common scale
+    c = extra[0, 0] / (2.0**2 / 12)
+    want = np.diag([2.0**2 / 12, 6.0**2 / 12, 0.0]) * c
+    assert c > 0
+    np.testing.assert_allclose(extra, want, rtol=0, atol=1e-9 * np.abs(cd.P0).max())
+    assert any("declared bounds" in h for h in cd.how)
+    assert np.diag(cd.P0).max() == pytest.approx(1.0)
+
+
+def test_two_tanks_default_does_not_diverge(tmp_path):
+    """examples/two_tanks_s2.toml with kind = "ekf": x̂(0) is 0.1 m off on both levels. With
+    the stationary P0 (σ of h2 about 3e-5 m: 'known' from a long noise-free run) the first
+    update moved the fault estimate by about 1800 m³/s and h1 by 63 m, and the run stopped
+    non-finite at t = 0.072 s. With the bounds' prior it runs, and x̂ converges."""
+    text = (EXAMPLES / "two_tanks_s2.toml").read_text(encoding="utf-8")
+    text = text.replace('kind = "s2"\ndesign = { alpha = 2.0 }\ntau = 0.005',
+                        'kind = "ekf"\ndesign = {}').replace("t_final = 10.0", "t_final = 2.0")
+    text = text.replace("eval_window = [4.0, 10.0]", "eval_window = [1.0, 2.0]")
+    assert 'kind = "ekf"' in text
+    path = tmp_path / "tanks_ekf.toml"
+    path.write_text(text, encoding="utf-8")
+    setup = build_setup(load_config(path))
+    r = simulate(setup.plant, setup.scenario, estimator=setup.estimator,
+                 controller=setup.controller, xhat0=setup.xhat0)  # fmt: skip
+    assert r.status == "ok", r.message
+    assert np.all(np.abs(r.xhat[-1] - r.x[-1]) < 0.02), (r.xhat[-1], r.x[-1])

@@ -291,7 +291,10 @@ def stationary_covariance(F, Cb, Q, R, alpha: float = 0.0) -> np.ndarray:
     N = F.shape[0]
     sc = balance(F, None, Cb)
     Fa = sc.A(F) + alpha * np.eye(N)
-    Ct, Qt = sc.C(Cb) * sc.y[:, None], sc.state_weight(Q)
+    # the common scale of Q and R (free: P scales with it) to R's size, where scipy is accurate
+    w = float(np.max(np.abs(np.diag(R)))) if np.size(R) else 1.0
+    w = w if w > 0 and math.isfinite(w) else 1.0
+    Ct, Qt, R = sc.C(Cb) * sc.y[:, None], sc.state_weight(Q) / w, np.asarray(R, float) / w
     try:
         P = solve_continuous_are(Fa.T, Ct.T, Qt, R)
     except (np.linalg.LinAlgError, ValueError) as exc:
@@ -309,7 +312,7 @@ def stationary_covariance(F, Cb, Q, R, alpha: float = 0.0) -> np.ndarray:
             f"{res:.3g}, {res / size if size > 0 else math.inf:.3g} relative to the "
             f"equation's terms, > {CARE_RESIDUAL_TOL:g}); give P0"
         )
-    return sc.state_matrix(P)
+    return sc.state_matrix(P) * w
 
 
 def closed_loop(F, Cb, P, R) -> np.ndarray:
@@ -448,10 +451,43 @@ class EKFTuning:
         return {"Q_x": self.Q_x, "Q_f": self.Q_f, "R": self.R, "P0": self.P0, "alpha": self.alpha}
 
 
-def tune(plant, model, params, *, scenario=None, alpha: float = 0.0) -> EKFTuning:
+def bounds_prior(plant) -> np.ndarray:
+    """``diag((hi − lo)² / 12)`` (n, n): the covariance of a state known only to lie in its
+    declared bounds (uniform on the box); 0 for a state without two finite bounds."""
+    var = np.zeros(plant.n_states)
+    for j, (lo, hi) in enumerate(plant.bounds or ()):
+        if math.isfinite(lo) and math.isfinite(hi):
+            var[j] = (hi - lo) ** 2 / 12.0
+    return np.diag(var)
+
+
+def _anchor_to_bounds(plant, Qf, R):
+    """No noise: ``(γ Q_f, γ R, note)`` with the common scale ``γ`` (free without noise) set so
+    that the smallest ``R_jj / (C Σ Cᵀ)_jj`` is :data:`R_NOISE_FREE`, ``Σ`` the bounds' prior
+    (:func:`bounds_prior`), ``C = ∂h/∂x`` at the reference point: the exact outputs are then
+    trusted 1e6 times more than the prior in the plant's own units, so the prior and the
+    stationary covariance add up the same way in any units. Unchanged (note ``None``) if no
+    output spreads over the bounds."""
+    _, _, C = reference_linearisation(plant)
+    spread = np.einsum("jb,bc,jc->j", C, bounds_prior(plant), C)
+    r = np.diag(R)
+    ok = spread > 0
+    if not ok.any():
+        return Qf, R, None
+    g = R_NOISE_FREE / float(np.min(r[ok] / spread[ok]))
+    note = (f"no noise: Q_f and R scaled by {g:.4g}, so that min_j R_jj / (C Σ Cᵀ)_jj = "
+            f"{R_NOISE_FREE:g} (Σ the bounds' prior)")  # fmt: skip
+    return g * Qf, g * R, note
+
+
+def tune(
+    plant, model, params, *, scenario=None, alpha: float = 0.0, prior: bool = False
+) -> EKFTuning:
     """Q_x, Q_f, R and P0: the given ones, the others by the documented rules
     (:func:`~tsfault.design.ekf_tuning.scenario_noise`, the fault-bandwidth rule, the
-    stationary covariance of the reference linearisation)."""
+    stationary covariance of the reference linearisation; with ``prior`` (the
+    continuous–discrete form) plus :func:`bounds_prior` on the states: the stationary
+    covariance is what the filter knows after a long run, not what it knows of ``x(0)``)."""
     n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
     fm = FaultModel(params.get("fault_model", "random-walk"), m, params.get("omega") or 0.0)
     N = n + fm.size
@@ -469,6 +505,10 @@ def tune(plant, model, params, *, scenario=None, alpha: float = 0.0) -> EKFTunin
             f"Q_f = q ρ D_u (B̃ᵀ B̃)⁻¹ D_u with B̃ = ∂f/∂u at the reference point, balanced, "
             f"and q = {q:.4g}: fault bandwidth {wf:g} rad/s (σ_max(I − T(jω_f)) = {g:.3f})"
         )
+    free = not any(given.values()) and noise_free(scenario)
+    if prior and free:
+        Qf, R, note = _anchor_to_bounds(plant, Qf, R)
+        notes += [note] if note else []
     Q = full_q(Qx, fm.G() @ Qf @ fm.G().T)
     if given["P0"]:
         P0 = psd_matrix("P0", params["P0"], N, definite=False)
@@ -477,7 +517,13 @@ def tune(plant, model, params, *, scenario=None, alpha: float = 0.0) -> EKFTunin
         F, Cb = augment(A, B, C, fm)
         P0 = stationary_covariance(F, Cb, Q, R, alpha)
         notes.append("P0 = the stationary Kalman–Bucy covariance of the reference linearisation")
-        if not any(given.values()) and noise_free(scenario):
+        if prior:
+            P0 = P0 + full_q(bounds_prior(plant), np.zeros((fm.size, fm.size)))
+            notes.append(
+                "  + the states' prior from their declared bounds, diag((hi − lo)²/12): x(0) "
+                "is known only to lie in them"
+            )
+        if free:
             # no noise: the filter is invariant to a common scale of Q, R and P; fix it so
             # that P0's largest diagonal entry is 1, the farthest from the run's bound on |P|
             # in any units (a balanced normalisation is not: its common scale is free)

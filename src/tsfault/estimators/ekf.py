@@ -197,7 +197,8 @@ class ExtendedKalmanFilter(Estimator):
         if reason is not None:
             raise NotApplicableError(reason)
         alpha = float((options or {}).get("alpha", 0.0))
-        t = tun.tune(plant, model, params, scenario=scenario, alpha=alpha)
+        prior = (params.get("form") or "continuous-discrete") == "continuous-discrete"
+        t = tun.tune(plant, model, params, scenario=scenario, alpha=alpha, prior=prior)
         return Design(np.zeros((0, plant.n_states, plant.n_outputs)), t.params(), t)
 
     @classmethod
@@ -226,7 +227,8 @@ class ExtendedKalmanFilter(Estimator):
                 raise InvalidValueError("sample_time applies to form = 'continuous-discrete' only")
         elif ts is None:
             ts = tun.default_sample_time(scenario)
-        t = tun.tune(plant, model, params, scenario=scenario, alpha=alpha)
+        prior = form == "continuous-discrete"  # the Kalman–Bucy form keeps P0 stationary
+        t = tun.tune(plant, model, params, scenario=scenario, alpha=alpha, prior=prior)
         return cls(
             plant,
             model,
@@ -247,7 +249,8 @@ class ExtendedKalmanFilter(Estimator):
     def default(cls, plant, model, scenario):
         """Continuous–discrete form at the scenario's noise sample time, random-walk fault, Q_x
         and R from the scenario's noise, Q_f by the fault-bandwidth rule at 20 rad/s, P0
-        stationary (docs/methods/ekf.md); never looks at the fault."""
+        stationary plus the states' prior from their declared bounds (docs/methods/ekf.md);
+        never looks at the fault."""
         reason = cls.applies_to(plant, model)
         if reason is not None:
             raise NotApplicableError(reason)
