@@ -129,6 +129,7 @@ def resolve(spec: str | Path) -> Target:
     from tsfault.config import load_config
 
     if case is None:
+        assert path is not None  # locate gives a path or a case
         config = load_config(path)
         return Target(spec=text, name=config.name, path=path, loaded=config)
     if path is not None:  # a built-in case written as a configuration (the wind turbine's wt-*)

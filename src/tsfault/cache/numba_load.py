@@ -20,6 +20,7 @@ from __future__ import annotations
 import os
 import time
 from types import ModuleType
+from typing import Any
 
 from numba.core import event
 from numba.core.dispatcher import Dispatcher
@@ -41,7 +42,7 @@ def light_loading(module: ModuleType) -> None:
         return
     kernel = module.__name__.startswith("tsfault_kernels.")
     for value in vars(module).values():
-        cache = getattr(value, "_cache", None)
+        cache: Any = getattr(value, "_cache", None)
         if not (
             isinstance(value, Dispatcher)
             and hasattr(cache, "_load_overload")

@@ -126,7 +126,7 @@ def write_entry(path: Path, meta: dict[str, Any], arrays: dict[str, np.ndarray])
     content["meta"] = np.array(json.dumps(meta, allow_nan=False))  # key order kept
     try:
         with atomic_path(path) as tmp, open(tmp, "xb") as fh:
-            np.savez(fh, **content)
+            np.savez(fh, **content)  # type: ignore[arg-type]  # numpy's stub: **kwds as bool
     except OSError:
         return None
     return path

@@ -248,6 +248,7 @@ def reproduce(
         results = parallel_map(
             run, names, jobs=jobs, progress=progress, done=done, first_here=False
         )
+        assert results is not None  # parallel_map returns them without on_result
         summary = [r[0] for r in results]
         figures = {n: r[1] for n, r in zip(names, results, strict=True)}
         kernels = {"compiled": 0, "compile_s": 0.0, "loaded": 0}

@@ -110,7 +110,8 @@ class FrozenRun:
 
     def simulate(self) -> SimulationResult | None:
         """The result of the run, or ``None`` if it did not end ``ok`` (module docstring)."""
-        rows = timed_run(self)
+        # a FrozenRun has the attributes of a Prepared that these two read on an ok run
+        rows = timed_run(self)  # type: ignore[arg-type]
         if rows[2] != STATUS_OK:
             return None
         return outcome(self, rows)  # type: ignore[arg-type]
@@ -137,7 +138,7 @@ class FrozenRun:
             "signal_fields": list(Signals._fields),
         }  # fmt: skip
         arrays = {"pf": self.pf, "pi": self.pi, "s0": self.s0, "bound": self.bound}
-        arrays["dt"] = np.float64(sc.dt)
+        arrays["dt"] = np.array(sc.dt, dtype=np.float64)
         if region is not None:
             arrays["region"] = np.array(region, dtype=float).reshape(-1, 2)
         for name, value in zip(Signals._fields, self.signals, strict=True):
@@ -173,7 +174,7 @@ class FrozenRun:
             ustride=int(meta["ustride"]),
             s0=arrays["s0"],
             bound=arrays["bound"],
-            signals=Signals(*sig),
+            signals=Signals._make(sig),
             scenario=LoopGrid(
                 float(arrays["dt"]), int(grid["n_steps"]), int(grid["record_stride"]),
                 str(grid["method"]), str(grid["name"]),
@@ -225,7 +226,7 @@ def freeze(prep: Prepared) -> FrozenRun | None:
         pi=k.pi,
         has_update=k.has_update,
         method_code=METHODS[sc.method],
-        ustride=update_stride(est, sc.dt) if k.has_update else 0,
+        ustride=update_stride(est, sc.dt) if est is not None and k.has_update else 0,
         s0=prep.s0,
         bound=prep.bound,
         signals=prep.signals,
