@@ -9,6 +9,10 @@ import pytest
 #: Node ids measured at >= 8 s (``pytest --durations``, cold kernel cache, 2 workers).
 SLOW = frozenset(
     {
+        "tests/test_ekf.py::test_two_tanks_default_does_not_diverge",
+        "tests/test_units_invariance.py::test_balanced_lmi_designs_map_back_to_the_same_gains[fafe]",
+        "tests/test_units_invariance.py::test_balanced_lmi_designs_map_back_to_the_same_gains[pi]",
+        "tests/test_units_invariance.py::test_balanced_lmi_designs_map_back_to_the_same_gains[smo-eoi]",
         "tests/test_affine_model.py::test_an_observer_on_an_exact_affine_model_started_on_the_state_stays_on_it[s1-local]",
         "tests/test_affine_model.py::test_an_observer_on_an_exact_affine_model_started_on_the_state_stays_on_it[uio]",
         "tests/test_affine_model.py::test_strategy_2_ts_form_needs_the_affine_terms",
