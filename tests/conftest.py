@@ -63,6 +63,10 @@ SLOW = frozenset(
         "tests/test_units_invariance.py::test_same_verdict_and_estimate_in_other_units[uio]",
         "tests/test_schema.py::test_every_key_read_is_documented_and_every_documented_key_is_read",
         "tests/test_newcomer.py::test_from_an_empty_folder_new_check_run_plot_bench",
+        "tests/test_outputs.py::test_a_200_run_montecarlo_prints_few_progress_lines_and_json",
+        "tests/test_outputs.py::test_plot_draws_a_study_folder",
+        "tests/test_outputs.py::test_sweep_draws_its_map_and_plot_redraws_it",
+        "tests/test_run_api.py::test_the_tutorial_runs",
     }
 )
 

@@ -51,8 +51,9 @@ def test_montecarlo_workers_die_with_a_killed_parent(tmp_path):
     out = tmp_path / "mc"
     cmd = [sys.executable, "-m", "tsfault", "montecarlo", "ex1-constant-s2-noise"]
     cmd += ["--runs", "200", "--jobs", "2", "--out", str(out)]
+    env = {**os.environ, "TSFAULT_PROGRESS": "every"}  # a line per run, to follow
     with subprocess.Popen(
-        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env
     ) as proc:
         try:
             for line in proc.stderr:  # one line per finished run: wait until the workers run
@@ -153,8 +154,9 @@ def test_reproduce_killed_midway_leaves_whole_files_and_resumes(tmp_path):
     cases = ["ex1-luenberger", "ex1-constant-s1", "ex1-constant-s2"]
     args = [arg for c in cases for arg in ("--case", c)]
     cmd = [sys.executable, "-m", "tsfault", "reproduce", "--jobs", "2", "--out", str(out), *args]
+    env = {**os.environ, "TSFAULT_PROGRESS": "every"}  # a line per case, to follow
     with subprocess.Popen(
-        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env
     ) as proc:
         try:
             for line in proc.stderr:

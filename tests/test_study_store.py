@@ -31,7 +31,10 @@ def test_resume_after_sigkill_gives_the_uninterrupted_table(tmp_path, capsys):
     whole, killed = tmp_path / "whole", tmp_path / "killed"
     assert main([*MC, "--jobs", "1", "--out", str(whole)]) in (0, 3)
     cmd = [sys.executable, "-m", "tsfault", *MC, "--jobs", "2", "--out", str(killed)]
-    with subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) as p:
+    env = {**os.environ, "TSFAULT_PROGRESS": "every"}  # a line per run, to follow
+    with subprocess.Popen(
+        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env
+    ) as p:
         try:
             for line in p.stderr:
                 if line.startswith("montecarlo: 6/16"):

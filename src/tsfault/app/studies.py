@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from tsfault.analysis.studies import grid_cells, mc_statistics  # noqa: F401 (re-exported)
 from tsfault.app.cases import CaseSetup
 from tsfault.app.parallel import Backend, parallel_map
 from tsfault.app.resolve import resolve
@@ -66,12 +67,10 @@ def _grid_run(item, *, target) -> dict[str, Any]:
 
 
 def grid_table(rows: Iterable[dict[str, Any]]) -> str:
-    """Text table: rows = noise power, columns = τ, cells = fault RMSE per channel (seed mean).
-    ``rows`` is read once (a study's store streams through)."""
-    cells: dict[tuple[float, float], list] = {}
-    for r in rows:
-        cell = cells.setdefault((r["noise_power"], r["tau"]), [])
-        cell.append(None if r["diverged"] else r["fault_rmse"])
+    """Text table: rows = noise power, columns = τ, cells = fault RMSE per channel (seed mean;
+    :func:`tsfault.analysis.studies.grid_cells`). ``rows`` is read once (a study's store
+    streams through)."""
+    cells = {(c["noise_power"], c["tau"]): c for c in grid_cells(rows)}
     powers = sorted({p for p, _t in cells})
     taus = sorted({t for _p, t in cells})
     width = 24
@@ -80,11 +79,14 @@ def grid_table(rows: Iterable[dict[str, Any]]) -> str:
     for p in powers:
         text = []
         for t in taus:
-            sel = cells.get((p, t), [])
-            if any(v is None for v in sel):
+            cell = cells.get((p, t))
+            if cell is None or cell["diverged"]:
                 text.append("diverged".ljust(width))
                 continue
-            mean = np.mean(sel, axis=0)
+            mean = cell["fault_rmse_mean"]
+            if mean is None:
+                text.append("—".ljust(width))
+                continue
             text.append(("[" + ", ".join(f"{v:.3g}" for v in mean) + "]").ljust(width))
         lines.append(f"{p:<18g}" + "".join(text))
     return "\n".join(lines)
@@ -252,29 +254,3 @@ def _mc_run(item, *, probe: CaseSetup, case: str, batch: Batch) -> dict[str, Any
     setup = mc_setup(probe, seed, offset, params)
     extra = {"x0_offset": list(offset), "params": params}
     return run_setup(setup, case=case, extra=extra, batch=batch)[1]
-
-
-def mc_statistics(rows: Iterable[dict[str, Any]]) -> dict[str, Any]:
-    """Mean, standard deviation and 5/50/95 % quantiles of the fault RMSE per channel over the
-    runs that did not diverge; how many diverged. ``rows`` is read once (a study's store
-    streams through; only the fault RMSEs are kept)."""
-    runs = diverged = 0
-    ok = []
-    for r in rows:
-        runs += 1
-        diverged += bool(r["diverged"])
-        if not r["diverged"] and r["fault_rmse"] is not None and None not in r["fault_rmse"]:
-            ok.append(r["fault_rmse"])
-    out: dict[str, Any] = {"runs": runs, "diverged": diverged, "evaluated": len(ok)}
-    if ok:
-        f = np.array(ok)
-        out.update(
-            {
-                "fault_rmse_mean": f.mean(axis=0).tolist(),
-                "fault_rmse_std": f.std(axis=0, ddof=1).tolist() if len(ok) > 1 else None,
-                "fault_rmse_p5": np.quantile(f, 0.05, axis=0).tolist(),
-                "fault_rmse_p50": np.quantile(f, 0.5, axis=0).tolist(),
-                "fault_rmse_p95": np.quantile(f, 0.95, axis=0).tolist(),
-            }
-        )
-    return out

@@ -96,6 +96,16 @@ class BenchCase:
         return noise_used(self.plant, self.scenario_at(power))
 
 
+def fault_unit(inputs, units) -> str:
+    """The unit of the faulted inputs (their declared units): one unit when they share it,
+    else the units joined by ``/`` in the order of the inputs; ``""`` when none is declared."""
+    found = [str(units.get(a, "")) for a in inputs]
+    if not any(found):
+        return ""
+    distinct = list(dict.fromkeys(found))
+    return distinct[0] if len(distinct) == 1 else "/".join(u or "–" for u in found)
+
+
 def _state_feedback(controller):
     if controller is None or controller.feedback == "state":
         return controller
@@ -126,7 +136,7 @@ def _builtin_case(name: str, spec: str) -> BenchCase:
         controller=_state_feedback(setup.controller),
         xhat0=setup.xhat0,
         eval_window=setup.eval_window,
-        fault_unit="N·m" if case.example == 2 else "",
+        fault_unit=fault_unit(setup.plant.input_names, setup.notes.get("units") or {}),
         source=f"built-in case {spec}",
     )
 
@@ -148,6 +158,7 @@ def _config_case(name: str | None, path: Path) -> BenchCase:
         controller=_state_feedback(config.controller),
         xhat0=config.xhat0,
         eval_window=config.eval_window,
+        fault_unit=fault_unit(config.plant.input_names, config.units),
         source=f"configuration {path}",
     )
 

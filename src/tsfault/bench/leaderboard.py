@@ -226,11 +226,13 @@ def _settle_cell(e: dict[str, Any]) -> str:
     return "never" if e["settling_time_s"] is None else _num(e["settling_time_s"])
 
 
-def _table(entries, *, detection: bool = False) -> str:
+def _table(entries, *, detection: bool = False, unit: str = "") -> str:
+    """The cell's table; the fault columns' headers carry the fault ``unit``."""
     extra = "<th>detection delay [s]</th><th>false alarms [1/h]</th><th>isolated</th>"
+    u = f" [{_e(unit)}]" if unit else ""
     head = (
-        "<tr><th>rank</th><th>estimator</th><th>derivative</th><th>fault RMSE max</th>"
-        "<th>fault RMSE per channel</th><th>bias</th><th>max |error|</th>"
+        f"<tr><th>rank</th><th>estimator</th><th>derivative</th><th>fault RMSE max{u}</th>"
+        f"<th>fault RMSE per channel{u}</th><th>bias{u}</th><th>max |error|{u}</th>"
         "<th>settling time [s]</th><th>state RMSE max</th><th>design [s]</th>"
         f"<th>run [s]</th>{extra if detection else ''}<th>status</th><th>quality</th></tr>"
     )
@@ -324,7 +326,8 @@ def write_html(bench, path: Path) -> Path:
         )
         sections.append(
             f'<section id="{anchor}"><h2><code>{_e(case)}</code>, {_e(noise)}</h2>'
-            f'<p class="summary-line">{lead}</p>{_table(entries, detection=detection)}'
+            f'<p class="summary-line">{lead}</p>'
+            f'{_table(entries, detection=detection, unit=units.get(case, ""))}'
             f'<figure><img src="{uri}" alt="{_e(case)}, {_e(noise)}: fault estimates">'
             f"<figcaption>every estimator's μ̂ on μ (seed 0); figures/{_e(png.name)}"
             "</figcaption></figure></section>"

@@ -64,6 +64,7 @@ COLUMNS: tuple[str, ...] = (
     "fault_rmse",
     "fault_bias",
     "fault_max_abs_error",
+    "fault_unit",  # the faulted inputs' declared unit(s), e.g. N·m (the case's units)
     "settling_time_s",
     "state_rmse_max",
     "design_time_s",
@@ -222,7 +223,7 @@ def design(kind: str, case: BenchCase, scenario: Scenario):
 def _row(case, power, seed, kind, **values) -> dict[str, Any]:
     row = dict.fromkeys(COLUMNS)
     row.update(case=case.name, noise_power=float(power), seed=int(seed), estimator=kind,
-               tuning="default")  # fmt: skip
+               tuning="default", fault_unit=case.fault_unit)  # fmt: skip
     row.update(values)
     return row
 

@@ -37,6 +37,7 @@ from tsfault.cli.boundary import (
     as_tsfault_error,
     exit_status,
 )
+from tsfault.cli.output import run_json
 from tsfault.symbolic.budget import symbolic_budget
 
 #: The command modules, in the order of ``tsfault --help``: each registers its parsers
@@ -92,8 +93,22 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser = functools.partial(sub.add_parser, parents=[common], epilog=EXIT_STATUS_HELP)
     for command in COMMANDS:
         command.register(sub)
+    _add_json(sub)
     _add_examples(sub)
     return p
+
+
+def _add_json(sub) -> None:
+    """``--json`` on every command: a command without its own prints its text lines and exit
+    status as one JSON object (:func:`tsfault.cli.output.run_json`)."""
+    from tsfault.cli.options import add_json_record
+
+    for parser in dict.fromkeys(sub.choices.values()):  # an alias shares its parser
+        nested = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        for action in nested:  # a command of commands (tsfault cache info|clear)
+            _add_json(action)
+        if not nested and "--json" not in parser._option_string_actions:
+            add_json_record(parser)
 
 
 def _add_examples(sub) -> None:
@@ -141,6 +156,8 @@ def main(argv: list[str] | None = None) -> int:
         os.environ[ENV] = args.max_memory
     try:
         with symbolic_budget(args.symbolic_budget):
+            if getattr(args, "json", False) and getattr(args, "json_capture", False):
+                return run_json(args, args.fn)
             return int(args.fn(args) or 0)
     except KeyboardInterrupt:  # Ctrl-C or SIGINT: one line, no traceback
         _quiet_teardown()

@@ -9,6 +9,7 @@ from tsfault.cli.argtypes import float_list, positive_float, positive_int
 from tsfault.cli.options import add_backend, add_jobs, add_resume, backend_of
 from tsfault.cli.output import (
     diverged_status,
+    emit,
     fmt,
     keyed,
     out_dir,
@@ -121,6 +122,8 @@ def run(args: argparse.Namespace) -> int:
         f"wrote {paths['csv']}, {paths['json']} and {paths['html']} ({len(bench.rows)} rows, "
         f"{bench.wall_time_s:.1f} s wall)"
     )
+    emit(args, {"rows": bench.rows, "files": list(paths.values()),
+                "wall_time_s": bench.wall_time_s})  # fmt: skip
     rows = [{"diverged": r["status"] == "diverged"} for r in bench.rows]
     return diverged_status(rows, "bench runs")
 
@@ -130,7 +133,9 @@ def _print_leaderboard(bench, detection: bool) -> None:
 
     for case, power, rows in cells(bench.rows):
         noise = "noise-free" if power == 0 else f"noise power {power:g}"
-        print(f"{case}, {noise}: fault RMSE max (worst channel), best first")
+        unit = next((r.get("fault_unit") for r in rows if r.get("fault_unit")), "")
+        unit = f" [{unit}]" if unit else ""
+        print(f"{case}, {noise}: fault RMSE max{unit} (worst channel), best first")
         for e in summarise_cell(rows):
             what = fmt(e["fault_rmse"]) if e["applicable"] else e["reason"]
             best = "—" if e["fault_rmse_max"] is None else format(e["fault_rmse_max"], ".4g")

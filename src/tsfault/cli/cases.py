@@ -19,4 +19,8 @@ def run(args: argparse.Namespace) -> int:
     width = max(len(c.name) for c in cases)
     for c in cases:
         print(f"{c.name:<{width}}  {c.description}")
+    from tsfault.cli.output import emit
+
+    keys = ("name", "description", "example", "diverges")
+    emit(args, {"cases": [{k: getattr(c, k) for k in keys} for c in cases]})
     return 0

@@ -12,7 +12,7 @@ from tsfault.cli.argtypes import (
     seed,
 )
 from tsfault.cli.options import add_jobs
-from tsfault.cli.output import diverged_status, out_dir
+from tsfault.cli.output import diverged_status, emit, out_dir
 
 EXAMPLES = {
     "detect": (
@@ -83,7 +83,9 @@ def run(args: argparse.Namespace) -> int:
         t_final=args.t_final, jobs=args.jobs,
     )  # fmt: skip
     print(table(record))
+    paths = []
     if out is not None:
         paths = write_detection(record, metrics, out)
         print("wrote " + " and ".join(str(p) for p in paths))
+    emit(args, {"detection": record, "metrics": metrics, "files": list(paths)})
     return diverged_status([metrics], "runs")

@@ -65,6 +65,17 @@ def add_json(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_json_record(parser: argparse.ArgumentParser) -> None:
+    """``--json``: the command's result as one JSON object on stdout, its text on stderr
+    (:func:`tsfault.cli.output.emit`; :func:`tsfault.cli.app.main` prints it)."""
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        help="print the result as one JSON object on stdout (the text goes to stderr)",
+    )
+    parser.set_defaults(json_capture=True)
+
+
 def add_format(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--format", choices=("png", "svg", "pdf"), default="png", help="figure format (png)"

@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
+import time
 from pathlib import Path
 
 from tsfault import __version__
@@ -114,6 +116,60 @@ def report(metrics: dict, out: Path | None, every: int | None, *, as_json: bool)
     )
 
 
+def emit(args: argparse.Namespace, record: dict) -> None:
+    """Keep ``record`` as the command's ``--json`` result: :func:`tsfault.cli.app.main`
+    prints it on stdout when the command ends (its text lines went to stderr)."""
+    args.json_result = record
+
+
+class _Tee:
+    """A text stream that writes to several streams (the text lines of a ``--json`` command:
+    on stderr, and kept for the JSON of a command that gives no result of its own)."""
+
+    def __init__(self, *streams):
+        self.streams = streams
+
+    def write(self, text: str) -> int:
+        for s in self.streams:
+            s.write(text)
+        return len(text)
+
+    def flush(self) -> None:
+        for s in self.streams:
+            s.flush()
+
+    def isatty(self) -> bool:
+        return False
+
+
+def run_json(args: argparse.Namespace, fn) -> int:
+    """Run ``fn(args)`` for ``--json``: what it prints goes to stderr, then its result
+    (:func:`emit`; else its text lines) and its exit status are one JSON object on stdout."""
+    import io
+
+    from tsfault.io.trajectory import json_text
+
+    kept = io.StringIO()
+    with contextlib.redirect_stdout(_Tee(sys.stderr, kept)):
+        status = int(fn(args) or 0)
+    record = getattr(args, "json_result", None)
+    if record is None:
+        record = {"command": args.command, "lines": kept.getvalue().splitlines()}
+    write_utf8(json_text(_paths_as_text({**record, "exit_status": status})))
+    return status
+
+
+def _paths_as_text(value):
+    """``value`` with every :class:`~pathlib.Path` in it as its text (JSON has no paths)."""
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, dict):
+        return {k: _paths_as_text(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_paths_as_text(v) for v in value]
+    return value
+
+
 def write_utf8(text: str) -> None:
     """``text`` on stdout as UTF-8 bytes, whatever the locale's encoding (JSON is UTF-8)."""
     out = sys.stdout
@@ -199,24 +255,47 @@ def _print_ftc(f: dict) -> None:
         )
 
 
-def progress(desc: str, unit: str):
-    """The progress of a study of ``unit`` (runs, cases, cells): a bar on a terminal, else one
-    line per finished item on stderr (``montecarlo: 3/200 runs``). The study advances it once
-    per finished item (see :func:`tsfault.app.parallel.parallel_map`), so it ends at N/N."""
+#: Without a terminal, a progress line comes at most every PROGRESS_S seconds and every
+#: PROGRESS_FRACTION of the items, whichever is rarer; the last item always has its line.
+#: ``TSFAULT_PROGRESS=every`` prints a line per item (for a program that follows the log).
+PROGRESS_S = 10.0
+PROGRESS_FRACTION = 0.1
+
+
+def on_terminal() -> bool:
+    """True when stderr is a terminal and no CI service says otherwise (``CI=true``)."""
+    ci = os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+    return sys.stderr.isatty() and not ci
+
+
+def progress(desc: str, unit: str, *, clock=time.monotonic):
+    """The progress of a study of ``unit`` (runs, cases, cells): a bar on a terminal; else
+    a line on stderr (``montecarlo: 100/200 runs``) at most every :data:`PROGRESS_S`
+    seconds and every :data:`PROGRESS_FRACTION` of the items, whichever is rarer, and one
+    for the last item (a log of a 10,000-run campaign gets about ten lines, not 10,000). The
+    study advances it once per finished item (see :func:`tsfault.app.parallel.parallel_map`),
+    so it ends at N/N."""
 
     def wrap(items):
         total = len(items)
         bar = None
-        if sys.stderr.isatty():
+        if on_terminal():
             from tqdm import tqdm
 
             bar = tqdm(total=total, desc=desc, unit=unit.rstrip("s"), file=sys.stderr)
+        every = os.environ.get("TSFAULT_PROGRESS", "").strip().lower() == "every"
+        last_t = clock()
+        last_n = 0
         try:
             for done, item in enumerate(items, start=1):
                 if bar is not None:
                     bar.update(1)
                 else:
-                    print(f"{desc}: {done}/{total} {unit}", file=sys.stderr, flush=True)
+                    now = clock()
+                    due = now - last_t >= PROGRESS_S and done - last_n >= PROGRESS_FRACTION * total
+                    if every or due or done == total:
+                        print(f"{desc}: {done}/{total} {unit}", file=sys.stderr, flush=True)
+                        last_t, last_n = now, done
                 yield item
         finally:
             if bar is not None:

@@ -7,7 +7,7 @@ import sys
 
 from tsfault.cli.argtypes import positive_int
 from tsfault.cli.options import add_jobs
-from tsfault.cli.output import diverged_status, fmt, out_dir, progress
+from tsfault.cli.output import diverged_status, emit, fmt, out_dir, progress
 from tsfault.errors import TsfaultError
 
 EXAMPLES = {
@@ -81,6 +81,9 @@ def run(args: argparse.Namespace) -> int:
             f"bench: {rep.out / 'bench' / 'leaderboard.html'} ({len(rep.bench.rows)} rows, "
             f"{rep.bench.wall_time_s:.1f} s wall)"
         )
+    emit(args, {"summary": rep.summary, "report": rep.report,
+                "claims": [{"verdict": c.verdict, "source": c.source, "claim": c.claim}
+                           for c in rep.claims]})  # fmt: skip
     return status_of(rep.summary)
 
 

@@ -7,8 +7,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from tsfault.cli.options import TARGET_HELP, add_format, add_json, add_run_options, ftc_request
-from tsfault.cli.output import diverged_status, out_dir, report, wrote
+from tsfault.cli.options import (
+    TARGET_HELP,
+    add_format,
+    add_json_record,
+    add_run_options,
+    ftc_request,
+)
+from tsfault.cli.output import diverged_status, emit, out_dir, report, wrote
 from tsfault.errors import UsageError
 
 EXAMPLES = {
@@ -48,7 +54,7 @@ def register(sub) -> None:
         help="draw a folder whose manifest says it is unfinished or changed (with a warning)",
     )  # fmt: skip
     add_format(f)
-    add_json(f)
+    add_json_record(f)
     f.set_defaults(fn=plot)
 
 
@@ -80,20 +86,54 @@ def simulate_target(args: argparse.Namespace) -> int:
     return diverged_status([metrics], "runs")
 
 
+#: The result file of a study's folder and the figure ``tsfault plot`` draws from it.
+STUDY_FILES = {"montecarlo.json": "montecarlo", "sweep.json": "sweep"}
+
+
 def plot(args: argparse.Namespace) -> int:
+    """``tsfault plot DIR``: the figures of a run folder, or of a montecarlo or sweep folder
+    (the distribution of the fault RMSE, the map over noise power and τ)."""
     from tsfault.errors import RunFolderError
     from tsfault.io.run_folder import read_manifest
-    from tsfault.plots.run import load_run, write_figures
 
+    folder = Path(args.run)
     try:  # an unfinished or changed folder may hold files of two runs
-        read_manifest(Path(args.run))
+        read_manifest(folder)
     except RunFolderError as exc:
         if not args.force:
             raise RunFolderError(f"{exc} (tsfault plot --force draws it anyway)") from None
         print(f"tsfault: warning: {exc}; drawing it anyway (--force)", file=sys.stderr)
-    result, metrics = load_run(Path(args.run))
-    out = Path(args.out) if args.out else Path(args.run)
-    title = str(metrics.get("case") or Path(args.run).name)
-    paths = write_figures(result, out, title=title, fmt=args.format, units=metrics.get("units"))
+    out = Path(args.out) if args.out else folder
+    study = next((f for f in STUDY_FILES if (folder / f).is_file()), None)
+    if study is not None:
+        paths = [_plot_study(folder / study, out, args.format)]
+    else:
+        from tsfault.plots.run import load_run, write_figures
+
+        result, metrics = load_run(folder)
+        title = str(metrics.get("case") or folder.name)
+        units = metrics.get("units")
+        paths = write_figures(result, out, title=title, fmt=args.format, units=units)
     wrote(paths, as_json=False)
+    emit(args, {"wrote": paths})
     return 0
+
+
+def _plot_study(path: Path, out: Path, fmt: str) -> Path:
+    """The figure of a study's result file (``montecarlo.json``: its ``runs``; ``sweep.json``:
+    a list of runs) into ``out``."""
+    import json
+
+    from tsfault.errors import DataFileError
+    from tsfault.plots.studies import plot_montecarlo, plot_sweep
+
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except ValueError as exc:
+        raise DataFileError(f"{path}: not a study file of tsfault ({exc})") from None
+    kind = STUDY_FILES[path.name]
+    rows = data.get("runs") if isinstance(data, dict) else data
+    if not isinstance(rows, list) or not rows or not all(isinstance(r, dict) for r in rows):
+        raise DataFileError(f"{path}: no runs to draw")
+    draw = plot_montecarlo if kind == "montecarlo" else plot_sweep
+    return draw(rows, out / f"{kind}.{fmt}")

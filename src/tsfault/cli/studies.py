@@ -3,20 +3,30 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from tsfault.app.parallel import reuse_freed_memory
 from tsfault.cli.argtypes import float_list, name_value, nonnegative_float, positive_int, seed
 from tsfault.cli.argtypes import spread as spread_arg
-from tsfault.cli.options import TARGET_HELP, add_backend, add_jobs, add_resume, backend_of
+from tsfault.cli.options import (
+    TARGET_HELP,
+    add_backend,
+    add_jobs,
+    add_json_record,
+    add_resume,
+    backend_of,
+)
 from tsfault.cli.output import (
+    channel_units,
     diverged_count_status,
     diverged_status,
-    fmt,
+    emit,
     keyed,
     out_dir,
     progress,
     recording,
     store,
+    with_units,
 )
 
 EXAMPLES = {
@@ -50,6 +60,7 @@ def register(sub) -> None:
     add_backend(w)
     w.add_argument("--out", help="folder for sweep.json (and runs.sqlite, the finished runs)")
     add_resume(w)
+    add_json_record(w)
     w.set_defaults(fn=sweep)
 
     mc = sub.add_parser("montecarlo", help="fault RMSE statistics over noise and x0 draws")
@@ -77,10 +88,12 @@ def register(sub) -> None:
     add_backend(mc)
     mc.add_argument("--out", help="folder for montecarlo.json (and runs.sqlite, the finished runs)")
     add_resume(mc)
+    add_json_record(mc)
     mc.set_defaults(fn=montecarlo)
 
 
 def sweep(args: argparse.Namespace) -> int:
+    from tsfault.analysis.studies import grid_cells
     from tsfault.app.studies import grid_table, noise_tau_grid
     from tsfault.io.trajectory import write_json_rows
 
@@ -100,14 +113,23 @@ def sweep(args: argparse.Namespace) -> int:
             store=runs,
             backend=backend,
         )
+        figure = None
         if out is not None:
+            from tsfault.plots.studies import plot_sweep
+
             written.append(write_json_rows(rows, out / "sweep.json"))
+            figure = plot_sweep(rows, out / "sweep.png")
+            written.append(figure)
         lo, hi = rows[0]["eval_window"]
         table, status = grid_table(rows), diverged_status(rows, "runs")
+        cells = grid_cells(rows) if args.json else None
     print(f"case {args.case}: fault RMSE on [{lo:g}, {hi:g}] s (mean over {args.seeds} seed(s))")
     print(table)
     if out is not None:
-        print(f"wrote {out / 'sweep.json'}")
+        print(f"wrote {out / 'sweep.json'} and {figure}")
+    files = [] if out is None else [out / "sweep.json", figure]
+    emit(args, {"case": args.case, "eval_window": [lo, hi], "seeds": args.seeds,
+                "cells": cells, "files": files})  # fmt: skip
     return status
 
 
@@ -135,13 +157,27 @@ def montecarlo(args: argparse.Namespace) -> int:
             backend=backend,
         )
         st = mc_statistics(rows)  # the rows stream from the store: memory stays flat
+        unit = _fault_unit(rows)
+        files: list[Path] = []
         if out is not None:
+            from tsfault.plots.studies import plot_montecarlo
+
             path = out / "montecarlo.json"
             written.append(write_json_rows(rows, path, head={"statistics": st}))
+            written.append(plot_montecarlo(rows, out / "montecarlo.png"))
+            files = [path, out / "montecarlo.png"]
     print(f"case {args.case}: {st['runs']} runs, {st['diverged']} diverged")
     if st["evaluated"]:
         for key in ("mean", "std", "p5", "p50", "p95"):
-            print(f"  fault rmse {key:<4} {fmt(st.get('fault_rmse_' + key))}")
+            print(f"  fault rmse {key:<4} {with_units(st.get('fault_rmse_' + key), unit)}")
     if out is not None:
-        print(f"wrote {out / 'montecarlo.json'} (the runs: {out / 'runs.sqlite'})")
+        print(f"wrote {files[0]} and {files[1]} (the runs: {out / 'runs.sqlite'})")
+    emit(args, {"case": args.case, "statistics": st, "files": files})
     return diverged_count_status(st["diverged"], st["runs"], "runs")
+
+
+def _fault_unit(rows) -> list[str]:
+    """The units of the fault channels, from the first row (its ``units`` and ``channels``)."""
+    for r in rows:
+        return channel_units(r, "inputs")
+    return []

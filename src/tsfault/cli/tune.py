@@ -8,7 +8,7 @@ import textwrap
 
 from tsfault.cli.argtypes import positive_float, positive_int
 from tsfault.cli.options import TARGET_HELP, add_backend, add_jobs, backend_of
-from tsfault.cli.output import out_dir, progress, recording
+from tsfault.cli.output import emit, out_dir, progress, recording
 
 EXAMPLES = {
     "tune": (
@@ -95,4 +95,5 @@ def run(args: argparse.Namespace) -> int:
         print(line)
     print(f"wrote {paths['csv']}, {paths['json']} and {paths['html']} "
           f"({result.wall_time_s:.1f} s wall)")  # fmt: skip
+    emit(args, {"case": result.case, "rows": result.rows, "files": list(paths.values())})
     return 0
