@@ -231,7 +231,7 @@ def test_a_new_kind_exports_with_no_code_beyond_its_module(tmp_path):
 def test_a_kind_that_cannot_be_exported_says_why_by_name():
     setup = _as(UnexportableTestObserver, build_case("ex1-luenberger", t_final=0.2))
     with pytest.raises(NotApplicableError, match=r"kind 'unexportable-test' cannot be exported "
-                       r"to C: rhs, line \d+: the name 'np'"):  # fmt: skip
+                       r"to C: rhs, line \d+: the name 'np' has no C translation"):  # fmt: skip
         export_setup(setup, name="bad", source="unexportable-test")
 
 
@@ -253,3 +253,36 @@ def test_cli_export_check(tmp_path, capsys):
 
 def test_cli_refuses_a_bad_name(tmp_path):
     assert main(["export", "ex2-s2", "--out", str(tmp_path), "--name", "a-b"]) != 0
+
+
+@needs_cc
+@pytest.mark.slow
+def test_every_registered_kind_exports_and_matches(tmp_path):
+    """Each registered kind's default design on the bench's mass-spring-damper (every kind
+    applies there): exported, compiled in one run, equal to OnlineEstimator to 1e-12; the
+    EKF steps at its own sample time (1 ms; the case's step is 0.1 ms)."""
+    from tsfault.app.cases import CaseSetup
+    from tsfault.bench.cases import resolve_case
+    from tsfault.bench.study import design
+    from tsfault.estimators import registry
+
+    case = resolve_case("mass-spring-damper", t_final=0.3)
+    sc = case.scenario_at(0.0)
+    made = {}
+    for kind in registry.kinds():
+        est, status, reason, _ = design(kind, case, sc)
+        assert est is not None, (kind, status, reason)
+        setup = CaseSetup(plant=case.plant, scenario=sc, estimator=est,
+                          controller=case.controller, xhat0=case.xhat0)  # fmt: skip
+        name = "k_" + c_identifier(kind)
+        export, plan = export_setup(setup, name=name, source=f"mass-spring-damper/{kind}")
+        write_export(export, tmp_path / name)
+        log = case_log(plan, 300)
+        made[kind] = (export, plan, log, write_log(log, tmp_path / name / "log.csv",
+                                                   plan.layout.m, plan.layout.p))  # fmt: skip
+    exe = build_many(CC, {e.name: tmp_path / e.name for e, *_ in made.values()}, tmp_path / "k")
+    for kind, (export, plan, log, path) in made.items():
+        out, diverged = run_driver([str(exe), export.name], path, tmp_path / f"{kind}.csv")
+        res = compare(out, plan, reference(plan, log), CC, diverged)
+        print(f"{kind}: {res.text()}; {export.flops.arith} flops")
+        assert res.n >= 2 and res.worst <= 1e-12, (kind, res)

@@ -69,18 +69,20 @@ def compilers() -> list[str]:
 def case_log(plan: Plan, n_max: int | None = None) -> Log:
     """The case's own closed loop, ``t, u, y`` (up to ``n_max`` samples; the samples before
     a divergence of the simulation)."""
-    s = plan.setup
-    sc = s.scenario
-    if n_max is not None and sc.n_steps + 1 > n_max:
-        from dataclasses import replace
+    from dataclasses import replace
 
-        sc = replace(sc, t_final=(n_max - 1) * sc.dt)
+    s = plan.setup
+    sc = replace(s.scenario, record_stride=1)
+    every = plan.log_stride
+    if n_max is not None and sc.n_steps // every + 1 > n_max:
+        sc = replace(sc, t_final=(n_max - 1) * every * sc.dt)
     r = simulate(s.plant, sc, estimator=s.estimator, controller=s.controller, xhat0=s.xhat0)
-    ok = np.all(np.isfinite(np.column_stack([r.u, r.y])), axis=1)
+    t, u, y = r.t[::every], r.u[::every], r.y[::every]
+    ok = np.all(np.isfinite(np.column_stack([u, y])), axis=1)
     k = int(np.argmin(ok)) if not ok.all() else ok.size
     if k < 1:
         raise InvalidValueError("the case's closed loop gives no finite sample")
-    return Log(r.t[:k], r.u[:k], r.y[:k])
+    return Log(t[:k], u[:k], y[:k])
 
 
 def write_log(log: Log, path: Path, m: int, p: int) -> Path:

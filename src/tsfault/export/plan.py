@@ -19,7 +19,7 @@ from tsfault.app.recording import premise_plan
 from tsfault.errors import InvalidValueError, NotApplicableError
 from tsfault.export.cmodule import Layout
 from tsfault.sim.online import OnlineEstimator
-from tsfault.sim.simulate import METHODS, Scenario, prepare
+from tsfault.sim.simulate import METHODS, Scenario, prepare, update_stride
 
 
 @dataclass(frozen=True)
@@ -36,6 +36,7 @@ class Plan:
     layout: Layout
     kernel: Any  # tsfault.sim.specialise.Kernel
     notes: tuple[str, ...]
+    log_stride: int = 1  # the case's own log, one sample in log_stride (a sampled estimator)
 
     def online(self) -> OnlineEstimator:
         """The Python reference: the same estimator, step for step."""
@@ -80,6 +81,15 @@ def plan(setup: CaseSetup, *, name: str, method: str | None = None) -> Plan:
     if needs_x and not pmap:  # pragma: no cover - premise_plan gives a map or 'estimate'
         raise NotApplicableError(f"{name}: the premises need the measured state")
     dt = float(setup.scenario.dt)
+    stride = 1
+    if est.sample_time is not None:  # every call is one measurement: step at its sample time
+        stride = update_stride(est, dt)
+        if stride != 1:
+            notes.append(
+                f"estimator {est.name!r} updates every {est.sample_time:g} s: the export steps "
+                f"once per sample time {est.sample_time:g} s (the case's step is {dt:g} s)"
+            )
+            dt = float(est.sample_time)
     plant = setup.plant
     OnlineEstimator(plant, est, dt=dt, xhat0=setup.xhat0, method=method)  # validates it all
     n = plant.n_states
@@ -101,7 +111,7 @@ def plan(setup: CaseSetup, *, name: str, method: str | None = None) -> Plan:
         premise_map=pmap,
     )  # fmt: skip
     _check_work_layout(k.source, lay)
-    return Plan(setup, est, method, dt, mode, source, pmap, lay, k, tuple(notes))
+    return Plan(setup, est, method, dt, mode, source, pmap, lay, k, tuple(notes), stride)
 
 
 def _derivative_start(deriv, p: int) -> tuple[int, ...]:

@@ -275,16 +275,29 @@ def _parse_function(py) -> ast.FunctionDef:
     return node
 
 
-def _assigned_names(fn: ast.FunctionDef) -> set[str]:
-    out: set[str] = set()
+def _target_names(target) -> list[str]:
+    """The names an assignment target binds (not those read in a subscript)."""
+    if isinstance(target, ast.Name):
+        return [target.id]
+    if isinstance(target, (ast.Tuple, ast.List)):
+        return [n for t in target.elts for n in _target_names(t)]
+    return []
+
+
+def _assignments(fn: ast.FunctionDef) -> dict[str, int]:
+    """How often each name is bound in ``fn`` (an augmented assignment or a loop counts 2)."""
+    out: dict[str, int] = {}
     for node in ast.walk(fn):
         if isinstance(node, (ast.Assign, ast.AugAssign, ast.For)):
             targets = node.targets if isinstance(node, ast.Assign) else [node.target]
             for t in targets:
-                for sub in ast.walk(t):
-                    if isinstance(sub, ast.Name):
-                        out.add(sub.id)
+                for name in _target_names(t):
+                    out[name] = out.get(name, 0) + (1 if isinstance(node, ast.Assign) else 2)
     return out
+
+
+def _assigned_names(fn: ast.FunctionDef) -> set[str]:
+    return set(_assignments(fn))
 
 
 def _c_name(name: str) -> str:
@@ -296,17 +309,7 @@ class _FunctionTranslator:
         self.tr, self.fn, self.params, self.cname = tr, fn, dict(params), cname
         self.globals, self.where = globals_, where
         self.prec = tr.precision
-        counts: dict[str, int] = {}
-        for node in ast.walk(fn):
-            if isinstance(node, (ast.Assign, ast.AugAssign, ast.For)):
-                targets = node.targets if isinstance(node, ast.Assign) else [node.target]
-                for t in targets:
-                    for sub in ast.walk(t):
-                        if isinstance(sub, ast.Name):
-                            counts[sub.id] = counts.get(sub.id, 0) + (
-                                2 if not isinstance(node, ast.Assign) else 1
-                            )
-        self.counts = counts
+        self.counts = _assignments(fn)
 
     # -- driver -----------------------------------------------------------------------------
     def run(self) -> CFunction:
@@ -565,8 +568,8 @@ class _FunctionTranslator:
                 return Scalar(_c_name(node.id), self.local_types[node.id])
             if node.id in self.globals:
                 g = self.globals[node.id]
-                if g is math:
-                    return "math"
+                if g is math or (inspect.ismodule(g) and g.__name__ == "numpy"):
+                    return "math"  # numpy's scalar functions: those of math (np.sqrt, np.nan)
                 if isinstance(g, (bool, int, float)):
                     return Const(g)
                 if callable(g) and hasattr(g, "py_func"):
@@ -678,7 +681,7 @@ class _FunctionTranslator:
             if isinstance(b, tuple) and b[0] == "math":
                 if b[1] in ("nan", "inf", "pi", "e"):
                     return Value(self.prec.literal(getattr(math, b[1])), REAL, const=None)
-                self.fail(node, f"math.{b[1]}")
+                self.fail(node, f"{ast.unparse(node)}")
             if isinstance(b, (Array, Struct, Func, Module)):
                 return Value("", "array" if isinstance(b, Array) else "struct", const=b)
             if b is None and isinstance(node, ast.Subscript):
@@ -816,7 +819,7 @@ class _FunctionTranslator:
         if name in _MATH:
             return Value(f"{self.prec.func(name)}({', '.join(cs)})", REAL,
                          Flops(flops.arith, flops.calls + 1))  # fmt: skip
-        self.fail(node, f"math.{name}")
+        self.fail(node, f"{ast.unparse(node.func)}()")
         raise AssertionError
 
     def builtin_call(self, node, name: str) -> Value:
