@@ -70,6 +70,7 @@ nav:
       - Derivative estimators: methods/derivatives.md
   - Fault detection: detection.md
   - Fault-tolerant control: ftc.md
+  - Deploying an estimator: deploying.md
   - "Real plant: the wind-turbine benchmark": wind-turbine.md
   - Reading the paper: paper-notes.md
   - Configuration reference: configuration.md
