@@ -33,6 +33,7 @@ from tsfault.export.check import (
     run_driver,
     write_log,
 )
+from tsfault.export.package import FAST_FLAGS
 from tsfault.model.codegen import Names
 
 ROOT = Path(__file__).parents[1]
@@ -55,14 +56,16 @@ def _export_and_log(target: str, folder: Path, n_max: int, precision="double", n
     return export, plan, log, log_path
 
 
-def _check_all(targets: list[str], folder: Path, n_max: int, cc: str, precision="double"):
+def _check_all(targets: list[str], folder: Path, n_max: int, cc: str, precision="double",
+               flags: tuple[str, ...] = ()):  # fmt: skip
     """Export every target, compile them in one run, compare each with Python."""
     made = {}
     for target in targets:
         made[target] = _export_and_log(target, folder, n_max, precision,
                                        name=None if precision == "double" else
                                        c_identifier(Path(target).stem) + "_f")  # fmt: skip
-    exe = build_many(cc, {e.name: folder / e.name for e, *_ in made.values()}, folder / "all")
+    exe = build_many(cc, {e.name: folder / e.name for e, *_ in made.values()}, folder / "all",
+                     flags)  # fmt: skip
     results = {}
     for target, (export, plan, log, log_path) in made.items():
         out_csv = folder / export.name / "o.csv"
@@ -136,6 +139,14 @@ def test_float_precision_error_is_measured_and_bounded(tmp_path):
 def test_clang_compiles_the_export_warning_free_and_agrees(tmp_path):
     results = _check_all(["ex2-s2"], tmp_path, N_QUICK, CLANG)
     assert results["ex2-s2"][0].worst <= 1e-12
+
+
+@needs_cc
+def test_the_fast_flags_give_the_same_bits(tmp_path):
+    """-O3 -fno-math-errno (the Makefile's faster variant) shares sin/cos calls: same bits."""
+    results = _check_all(["ex2-s2"], tmp_path, N_QUICK, CC, flags=FAST_FLAGS)
+    res = results["ex2-s2"][0]
+    assert res.worst == 0.0 and res.same_bits == 1.0
 
 
 @pytest.fixture(scope="module")

@@ -189,7 +189,7 @@ def check_export(export: Export, plan: Plan, folder: Path, *, cc: str | None = N
     return compare(out, plan, reference(plan, log), cc, diverged)
 
 
-def build_many(cc: str, folders: dict[str, Path], exe: Path) -> Path:
+def build_many(cc: str, folders: dict[str, Path], exe: Path, flags: tuple[str, ...] = ()) -> Path:
     """One program holding the drivers of several exports (name -> folder): ``exe NAME IN
     OUT`` runs that export's driver; one compiler run for them all (the symbols of each
     module carry its name)."""
@@ -212,4 +212,4 @@ def build_many(cc: str, folders: dict[str, Path], exe: Path) -> Path:
         lines.append(f'    if (strcmp(argv[1], "{name}") == 0) status = {name}_run_csv(in, out);')
     lines += ["    fclose(in);", "    fclose(out);", "    return status;", "}", ""]
     src = atomic_write(exe.with_suffix(".c"), ["\n".join(lines)])
-    return build(cc, [src], exe)
+    return build(cc, [src], exe, flags)

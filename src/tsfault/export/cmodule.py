@@ -96,12 +96,12 @@ def c_module(
         kernel_source, "rhs",
         {"t": Scalar("t", REAL), "t_step": Scalar("t_step", REAL), "s": Array("s", (lay.n_s,)),
          "ds": Array("ds", (lay.n_s,)), "rec": Array("rec", (lay.n_rec,)), **common},
-        f"{name}_rhs", globals_,
+        f"{name}_rhs", globals_, restrict=True,
     )  # fmt: skip
     upd = tr.translate_source(
         kernel_source, "update",
         {"t": Scalar("t", REAL), "s": Array("s", (lay.n_s,)), **common},
-        f"{name}_update", globals_,
+        f"{name}_update", globals_, restrict=True,
     )  # fmt: skip
     body = [f.source for f in tr.order] + [rhs.source] + ([upd.source] if lay.has_update else [])
     step, step_flops = _step(name, lay, precision, rhs.flops, upd.flops)

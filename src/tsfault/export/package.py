@@ -23,6 +23,9 @@ from tsfault.files import atomic_write
 
 #: The compiler flags of the Makefile (and of ``--check``).
 CFLAGS = ("-O2", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
+#: Faster, with the same numbers: libm without errno, so the compiler may share identical
+#: sin/cos calls (``restrict`` on the loop's functions lets it see they are identical).
+FAST_FLAGS = ("-O3", "-fno-math-errno")
 
 
 @dataclass(frozen=True)
@@ -81,6 +84,8 @@ def _makefile(name: str) -> str:
 CC ?= cc
 CFLAGS ?= {" ".join(CFLAGS)}
 LDLIBS = -lm
+# Faster, the same numbers (libm sets no errno, so identical sin/cos calls are shared):
+#   make CFLAGS="{" ".join((*FAST_FLAGS, *CFLAGS[1:]))}"
 
 {name}_main: {name}_main.c {name}_estimator.c {name}_estimator.h
 \t$(CC) $(CFLAGS) -o $@ {name}_main.c {name}_estimator.c $(LDLIBS)
@@ -269,6 +274,7 @@ this estimator, with the same integration method and the same order of operation
 ## Build and run
 
     make                                  # cc {" ".join(CFLAGS)}
+    make CFLAGS="{" ".join((*FAST_FLAGS, *CFLAGS[1:]))}"   # faster, same numbers
     ./{name}_main log.csv estimates.csv   # columns t, u1..u{lay.m}, y1..y{lay.p} -> t, xhat, muhat
 
 In your own code: `{name}_state st; {name}_init(&st);` then, at every sample,

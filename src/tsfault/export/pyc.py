@@ -196,17 +196,22 @@ class Translator:
 
     # -- entry points -----------------------------------------------------------------------
     def translate_source(
-        self, source: str, func: str, params: dict, cname: str, globals_: dict
+        self, source: str, func: str, params: dict, cname: str, globals_: dict,
+        *, restrict: bool = False,
     ) -> CFunction:
         """Translate function ``func`` of the module ``source`` with its parameters bound as
-        ``params`` (name -> binding); ``globals_`` resolves the module's other names."""
+        ``params`` (name -> binding); ``globals_`` resolves the module's other names.
+        ``restrict``: its array arguments are distinct arrays (C99 ``restrict``), as the
+        loop's ``rhs`` and ``update`` are called."""
         tree = ast.parse(source)
         fn = next(
             (n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == func), None
         )
         if fn is None:
             raise Untranslatable(f"the generated loop has no function {func!r}")
-        return _FunctionTranslator(self, fn, params, cname, globals_, where=func).run()
+        ft = _FunctionTranslator(self, fn, params, cname, globals_, where=func)
+        ft.restrict = "restrict " if restrict else ""
+        return ft.run()
 
     def helper(self, py, args: list) -> CFunction:
         """The C function of helper ``py`` for the arguments ``args`` (bindings)."""
@@ -309,6 +314,7 @@ class _FunctionTranslator:
         self.tr, self.fn, self.params, self.cname = tr, fn, dict(params), cname
         self.globals, self.where = globals_, where
         self.prec = tr.precision
+        self.restrict = ""
         self.counts = _assignments(fn)
 
     # -- driver -----------------------------------------------------------------------------
@@ -332,7 +338,7 @@ class _FunctionTranslator:
             cn = _c_name(name)
             if isinstance(b, Array) and b.base == cn:
                 const = "const " if name not in self.writes else ""
-                args.append(f"{const}{self.tr.ctype(b.elem)} *{cn}")
+                args.append(f"{const}{self.tr.ctype(b.elem)} *{self.restrict}{cn}")
                 if name in self.writes:
                     writes.add(i)
             elif isinstance(b, Scalar) and b.c == cn:
@@ -341,7 +347,7 @@ class _FunctionTranslator:
                 for fname, fb in b.fields.items():
                     if isinstance(fb, Array) and fb.base == fname:
                         const = "const " if fname not in self.writes else ""
-                        args.append(f"{const}{self.tr.ctype(fb.elem)} *{fname}")
+                        args.append(f"{const}{self.tr.ctype(fb.elem)} *{self.restrict}{fname}")
                 passed.append(False)
                 continue
             else:
@@ -351,6 +357,7 @@ class _FunctionTranslator:
         decls = [f"    {self.tr.ctype(t)} {_c_name(n)} = 0; (void){_c_name(n)};"
                  for n, t in sorted(self.local_types.items())]  # fmt: skip
         unused = [f"    (void){a.rsplit(' ', 1)[1].lstrip('*')};" for a in args]
+        unused = [u.replace("(void)restrict ", "(void)") for u in unused]
         ret = "void" if self.returns is None else self.tr.ctype(self.returns)
         head = f"static {ret} {self.cname}({', '.join(args) or 'void'})"
         text = "\n".join([head + "\n{", *unused, *decls, *body, "}"])
