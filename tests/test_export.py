@@ -262,6 +262,14 @@ def test_cli_export_check(tmp_path, capsys):
         assert math.isfinite(read_rows(out / "check_estimates.csv")[-1, -1])
 
 
+def test_cli_export_json(tmp_path, capsys):
+    import json
+
+    assert main(["export", "ex1-luenberger", "--out", str(tmp_path), "--json"]) == 0
+    record = json.loads(capsys.readouterr().out)
+    assert record["name"] == "ex1_luenberger" and record["flops_per_step"] > 0
+
+
 def test_cli_refuses_a_bad_name(tmp_path):
     assert main(["export", "ex2-s2", "--out", str(tmp_path), "--name", "a-b"]) != 0
 

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from tsfault.cli.options import TARGET_HELP
+from tsfault.cli.options import TARGET_HELP, add_json_record
 from tsfault.errors import UsageError
 
 EXAMPLES = {
@@ -43,12 +43,13 @@ def register(sub) -> None:
         "--check-samples", type=int, default=None, metavar="N",
         help="compare on the first N samples of the log (default: all)",
     )  # fmt: skip
+    add_json_record(e)
     e.set_defaults(fn=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from tsfault.app.resolve import resolve
-    from tsfault.cli.output import out_dir
+    from tsfault.cli.output import emit, out_dir
     from tsfault.export import c_identifier, check_export, export_setup, write_export
 
     out = out_dir(args.out)
@@ -72,10 +73,22 @@ def run(args: argparse.Namespace) -> int:
         f"{export.flops.calls} elementary function calls; precision {export.precision}, "
         f"sample time {plan.dt:g} s, {plan.method}"
     )
+    record = {
+        "name": name, "files": [str(p) for p in paths], "precision": export.precision,
+        "sample_time_s": plan.dt, "method": plan.method, "flops_per_step": export.flops.arith,
+        "calls_per_step": export.flops.calls, "notes": list(export.notes),
+    }  # fmt: skip
+    status = 0
     if args.check:
         result = check_export(export, plan, out, n_max=args.check_samples)
         print(f"check: {result.text()}")
+        record["check"] = {
+            "samples": result.n, "xhat_max_rel_error": result.xhat_rel,
+            "muhat_max_rel_error": result.muhat_rel, "same_bits": result.same_bits,
+            "compiler": result.compiler, "diverged": result.diverged,
+        }  # fmt: skip
         if args.precision == "double" and result.worst > 1e-12:
             print("check: FAILED: the C differs from Python by more than 1e-12", file=sys.stderr)
-            return 1
-    return 0
+            status = 1
+    emit(args, record)
+    return status
