@@ -23,7 +23,15 @@ Printed: each as seconds and as the ratio to ``runs × hand run ÷ jobs`` (the t
 ratio <= 8). Other load on the machine inflates the tsfault times (not the single-threaded
 baseline as much): the load average is printed alongside.
 
-    python benchmarks/bench_montecarlo.py [--runs 100] [--jobs 2] [--repeats 3]
+``--lanes``: the Monte Carlo lanes rows instead (issue 23 item 5, explicit Euler, the target
+``<= 1.0 ×`` the hand loop's ``runs × one Euler run ÷ jobs``), all measured in this run:
+
+* the loop alone, per run: one run at a time (``Prepared.run``) and :data:`LANES` runs in one
+  lane call (``tsfault.sim.lanes``), against one Euler hand run;
+* ``monte_carlo(..., method="euler")`` of ``--runs`` runs on ``--jobs`` processes, one run at a
+  time and with ``lanes=True``, against ``runs × one Euler hand run ÷ jobs``.
+
+    python benchmarks/bench_montecarlo.py [--runs 100] [--jobs 2] [--repeats 3] [--lanes]
 """
 
 from __future__ import annotations
@@ -87,14 +95,77 @@ def api_time(args, mc_args: list[str]) -> float:
     return min(times)
 
 
+def loop_per_run(repeats: int) -> dict[str, float]:
+    """Seconds per run of the ex2-s2 Euler loop (10^5 steps, every step recorded), best of
+    ``repeats``: one run at a time and LANES runs in one lane call."""
+    import timeit
+    from dataclasses import replace
+
+    import numpy as np
+
+    from tsfault.app.cases import build_case
+    from tsfault.app.studies import study_batch
+    from tsfault.sim.lanes import LANES, run_lanes
+
+    setup = build_case(CASE)
+    sc = replace(setup.scenario, method="euler")
+    batch = study_batch(replace(setup, scenario=sc))
+    rng = np.random.default_rng(0)
+    preps = [batch.prepared(replace(sc, x0=tuple(np.add(sc.x0, rng.uniform(-0.05, 0.05, 4)))))
+             for _ in range(LANES)]  # fmt: skip
+    run_lanes(preps[:1])  # compile (or load) both kernels
+    preps[0].run(n_steps=1)
+    one = min(timeit.repeat(preps[0].run, number=1, repeat=repeats))
+    lanes = min(timeit.repeat(lambda: run_lanes(preps), number=1, repeat=repeats)) / LANES
+    return {"one at a time": one, f"lanes ({LANES} per call)": lanes}
+
+
+def lanes_rows(args, mc_args: list[str]) -> None:
+    from tsfault.app.studies import monte_carlo
+    from tsfault.cli import build_parser
+
+    hand = hand_baselines(max(args.repeats, 5))["euler"]
+    loop = loop_per_run(args.repeats)
+    ns = build_parser().parse_args(["montecarlo", CASE, *mc_args])
+    kw = {"x0_spread": ns.x0_spread, "noise_power": ns.noise_power, "method": "euler",
+          "param_spread": dict(ns.param_spread or []), "seed": ns.seed}  # fmt: skip
+    mc = {}
+    for lanes in (False, True):
+        monte_carlo(CASE, runs=3, jobs=1, lanes=lanes, **kw)  # the case and kernels loaded
+        times = []
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            monte_carlo(CASE, runs=args.runs, jobs=args.jobs, lanes=lanes, **kw)
+            times.append(time.perf_counter() - t0)
+        mc["lanes" if lanes else "one at a time"] = min(times)
+    ideal = args.runs * hand / args.jobs
+    print(f"{CASE}, explicit Euler, 10^5 steps per run, montecarlo {' '.join(mc_args)}")
+    print(f"  load average: {' '.join(f'{v:.2f}' for v in os.getloadavg())} "
+          f"on {os.cpu_count()} CPUs")  # fmt: skip
+    print(f"  hand loop, one Euler run: {hand * 1e3:.1f} ms")
+    for name, t in loop.items():
+        print(f"  the loop alone, {name:<22} {t * 1e3:7.1f} ms per run   ratio {t / hand:5.2f}")
+    print(
+        f"  ideal = {args.runs} x one Euler hand run / {args.jobs} jobs = {ideal:.2f} s; "
+        "target: lanes ratio <= 1.0 (stretch 0.5)"
+    )
+    for name, t in mc.items():
+        print(f"  monte_carlo(), {name:<14} best of {args.repeats}: {t:6.2f} s   "
+              f"ratio {t / ideal:5.2f}")  # fmt: skip
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--runs", type=int, default=100)
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--mc-args", default="--x0-spread 0.05", help="what the study draws")
+    p.add_argument("--lanes", action="store_true", help="the Monte Carlo lanes rows (Euler)")
     args = p.parse_args()
     mc_args = shlex.split(args.mc_args)
+    if args.lanes:
+        lanes_rows(args, mc_args)
+        return
 
     hand = hand_baselines(max(args.repeats, 5))
     with tempfile.TemporaryDirectory() as tmp:

@@ -217,7 +217,7 @@ def check_versions(found: dict[str, dict[str, str]]) -> None:
 
 
 def _run_items(fn: Callable, items: list) -> list:
-    from tsfault.app.parallel import reuse_freed_memory
+    from tsfault.app.parallel import apply, reuse_freed_memory
 
     reuse_freed_memory()  # as a forked worker does (cheap: two mallopt calls)
-    return [fn(item) for item in items]
+    return apply(fn, items)

@@ -136,7 +136,7 @@ def parallel_tasks(
     forks = jobs > 1 and "fork" in mp.get_all_start_methods()
     rest = todo
     if first_here or not forks or len(todo) < 2:
-        yield (todo[0],), [fn(items[todo[0]])]
+        yield (todo[0],), apply(fn, [items[todo[0]]])
         rest = todo[1:]
     if forks and len(rest) > 1:
         spans = [tuple(rest[k : k + chunk]) for k in range(0, len(rest), chunk)]
@@ -152,7 +152,7 @@ def parallel_tasks(
     else:
         for k in range(0, len(rest), chunk):
             span = tuple(rest[k : k + chunk])
-            yield span, [fn(items[i]) for i in span]
+            yield span, apply(fn, [items[i] for i in span])
 
 
 #: The backends of :class:`Backend`.
@@ -214,7 +214,15 @@ def reuse_freed_memory() -> bool:
 
 def _run_span(span: Sequence[int]) -> list:
     fn, items = _TASK
-    return [fn(items[i]) for i in span]
+    return apply(fn, [items[i] for i in span])
+
+
+def apply(fn: Callable, items: Sequence) -> list:
+    """``[fn(item) for item in items]``; a ``fn`` with a ``map_span`` method (e.g. Monte Carlo
+    runs that go through the kernel together, :mod:`tsfault.sim.lanes`) gets the task's items
+    at once."""
+    span_fn = getattr(fn, "map_span", None)
+    return span_fn(list(items)) if span_fn is not None else [fn(item) for item in items]
 
 
 def die_with_parent(parent: int) -> None:

@@ -60,12 +60,19 @@ def run_setup(
         if setup.estimator is not batch.estimator or setup.controller is not batch.controller:
             raise ValueError("run_setup: the batch was built for another estimator or controller")
         result = batch.simulate(setup.scenario, plant=setup.plant, xhat0=setup.xhat0)
-    metrics = summarise(
-        result, case=case, window=setup.eval_window, extra=run_extra(setup, result.meta, extra)
-    )
+    metrics = setup_metrics(setup, result, case=case, extra=extra)
     if ftc_metrics is not None:
         metrics["ftc"] = ftc_metrics
     return result, metrics
+
+
+def setup_metrics(
+    setup: CaseSetup, result: SimulationResult, *, case: str, extra: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """The ``metrics.json`` record of ``setup``'s ``result`` (see :func:`run_setup`)."""
+    return summarise(
+        result, case=case, window=setup.eval_window, extra=run_extra(setup, result.meta, extra)
+    )
 
 
 def _simulate(setup: CaseSetup, remember) -> SimulationResult:

@@ -19,10 +19,12 @@ from tsfault.analysis.studies import grid_cells, mc_statistics  # noqa: F401 (re
 from tsfault.app.cases import CaseSetup
 from tsfault.app.parallel import Backend, parallel_map
 from tsfault.app.resolve import resolve
-from tsfault.app.runner import run_setup
+from tsfault.app.runner import run_setup, setup_metrics
 from tsfault.app.study_store import StudyStore
 from tsfault.errors import InvalidValueError
 from tsfault.sim.batch import Batch
+from tsfault.sim.lanes import LANES, simulate_many
+from tsfault.sim.lanes import warm as warm_lanes
 
 #: Most Monte Carlo runs in one task of a worker.
 MAX_CHUNK = 25
@@ -51,10 +53,13 @@ def noise_tau_grid(
     return _map_runs(run, items, jobs=jobs, progress=progress, store=store, backend=backend)
 
 
-def _map_runs(run, items, *, jobs, progress, chunk=1, store: StudyStore | None, backend):
+def _map_runs(
+    run, items, *, jobs, progress, chunk=1, store: StudyStore | None, backend, first_here=True
+):
     """:func:`parallel_map` of ``run`` over ``items``: the rows in order, or with a ``store``
     the store they went into (the rows it holds already are not run again)."""
-    kw = {"jobs": jobs, "progress": progress, "chunk": chunk, "backend": backend}
+    kw = {"jobs": jobs, "progress": progress, "chunk": chunk, "backend": backend,
+          "first_here": first_here}  # fmt: skip
     if store is None:
         return parallel_map(run, items, **kw)
     parallel_map(run, items, done=store.done(), on_result=store.put, keep=False, **kw)
@@ -105,6 +110,8 @@ def monte_carlo(
     progress=None,
     store: StudyStore | None = None,
     backend: Backend | None = None,
+    lanes: bool = False,
+    method: str | None = None,
 ) -> list[dict[str, Any]] | StudyStore:
     """``runs`` independent runs of ``case``: a fresh noise realisation each (noise power
     ``noise_power``, or the case's own noise) and, with ``x0_spread > 0``, an initial state
@@ -119,12 +126,15 @@ def monte_carlo(
     the same as those of an uninterrupted study; they are then not kept in memory, and the
     store is returned (it reads them back in order). ``backend``
     (:class:`~tsfault.app.parallel.Backend`): where the runs execute (default: ``jobs`` forked
-    processes); the rows are the same on every backend.
+    processes); the rows are the same on every backend. ``lanes = True``: a task's runs go
+    :data:`~tsfault.sim.lanes.LANES` at a time through one compiled call
+    (:mod:`tsfault.sim.lanes`; the same rows, to the bit; a setup without a lane form runs one
+    at a time). ``method``: the integration method (``None``: the case's).
     """
     if not (isinstance(runs, int) and runs >= 1):
         raise InvalidValueError(f"runs = {runs!r}; expected an integer >= 1")
     target = resolve(case)
-    probe = target.setup(noise_power=noise_power, t_final=t_final)
+    probe = target.setup(noise_power=noise_power, t_final=t_final, method=method)
     if x0_spread is None:  # the configuration's [simulation] x0_spread, else none
         x0_spread = probe.notes.get("x0_spread", 0.0) if probe.notes else 0.0
     x0_spread = x0_spread_of(x0_spread, probe.plant.state_names)
@@ -150,10 +160,16 @@ def monte_carlo(
     items = mc_items(probe, runs=runs, seed=seed, x0_spread=x0_spread, spread=spread)
     # one kernel for the study: specialised and loaded here, inherited by the forked workers
     # (a Dask worker builds its own once); a run only builds its arrays (x0, noise, parameters)
-    run = McRun(probe, target.name, study_batch(probe))
+    batch = study_batch(probe)
     # a few tasks per worker, each at most MAX_CHUNK runs: a stored study loses at most one
     # task per worker when killed, and progress advances often
     chunk = max(1, min(math.ceil((runs - 1) / (4 * jobs)), MAX_CHUNK))
+    if lanes and probe.scenario.method != "radau" and warm_lanes(batch.template):
+        run: McRun = McLanes(probe, target.name, batch)
+        chunk = LANES * math.ceil(chunk / LANES)  # whole lane calls; the kernels are loaded
+        return _map_runs(run, items, jobs=jobs, progress=progress, chunk=chunk, store=store,
+                         backend=backend, first_here=False)  # fmt: skip
+    run = McRun(probe, target.name, batch)
     return _map_runs(
         run, items, jobs=jobs, progress=progress, chunk=chunk, store=store, backend=backend
     )
@@ -232,6 +248,26 @@ class McRun:
         if self.batch is None:
             self.batch = study_batch(self.probe)
         return _mc_run(item, probe=self.probe, case=self.case, batch=self.batch)
+
+
+class McLanes(McRun):
+    """Monte Carlo runs of ``probe`` whose tasks go :data:`~tsfault.sim.lanes.LANES` runs at a
+    time through the lane module of ``batch``'s kernel (:func:`~tsfault.sim.lanes
+    .simulate_many`): each row is the one :class:`McRun` gives."""
+
+    def __call__(self, item) -> dict[str, Any]:
+        return self.map_span([item])[0]
+
+    def map_span(self, items: list) -> list[dict[str, Any]]:
+        if self.batch is None:
+            self.batch = study_batch(self.probe)
+            warm_lanes(self.batch.template)
+        setups = [mc_setup(self.probe, *item) for item in items]
+        preps = [self.batch.prepared(s.scenario, plant=s.plant, xhat0=s.xhat0) for s in setups]
+        return [
+            setup_metrics(s, r, case=self.case, extra={"x0_offset": list(o), "params": d})
+            for s, r, (_seed, o, d) in zip(setups, simulate_many(preps), items, strict=True)
+        ]
 
 
 def mc_setup(probe: CaseSetup, seed: int, offset: Sequence[float], params: dict[str, float]):
