@@ -188,7 +188,12 @@ def run(spec: str, overrides: dict[str, Any], *, ftc=None) -> Ran:
     if ftc is None and store.enabled("run"):
         key = run_key(spec, overrides)
         hit = load(key)
-        result = None if hit is None else hit.frozen.simulate()
+        result = None
+        if hit is not None:
+            try:
+                result = hit.frozen.simulate()
+            except (ValueError, KeyError, TypeError, OSError) as exc:  # never fails a run
+                _discard(entry_path(key), exc)
         if hit is not None and result is not None:
             from tsfault.metrics import summarise
 

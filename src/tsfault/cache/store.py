@@ -152,7 +152,8 @@ def _files(kind: str) -> list[Path]:
     if not where.is_dir():
         return []
     if kind == "kernels":
-        found = list(where.glob("k_*.py")) + list((where / "__pycache__").glob("k_*"))
+        found = [*where.glob("k_*.py"), *where.glob("k_*.lock")]
+        found += (where / "__pycache__").glob("k_*")
     else:
         found = list(where.glob("*.npz"))
     return sorted(p for p in found if p.is_file())
@@ -179,7 +180,7 @@ def info() -> list[dict[str, Any]]:
 
 def clear(kinds: tuple[str, ...] = KINDS) -> int:
     """Remove the entries of ``kinds``; the number of files removed. Only tsfault's own files
-    are touched (``k_*`` kernels and their numba files, ``*.npz`` entries)."""
+    are touched (``k_*`` kernels, their numba files and compile locks, ``*.npz`` entries)."""
     removed = 0
     for kind in kinds:
         for path in _files(kind):

@@ -12,7 +12,8 @@ bit (``tests/test_run_cache.py``).
 A run that does not end ``ok`` is not explained here: :meth:`FrozenRun.simulate` returns
 ``None`` and the caller runs the live setup, whose plant, premises and estimator name the
 cause. A setup whose result needs its objects (a plant with parametric faults, an estimator
-whose ``x̂`` is not its state vector) is not frozen (:func:`freeze` returns ``None``).
+whose ``x̂`` is not its state vector), or with a part from a plugin (whose code the run cache's
+key does not cover), is not frozen (:func:`freeze` returns ``None``).
 """
 
 from __future__ import annotations
@@ -210,6 +211,10 @@ def freeze(prep: Prepared) -> FrozenRun | None:
     est, sc, k = prep.estimator, prep.scenario, prep.kernel
     if prep.parameter_faults or sc.method not in METHODS:
         return None
+    parts = (est, prep.controller, getattr(est, "derivative", None),
+             getattr(est, "reconstruction", None))  # fmt: skip
+    if any(p is not None and not type(p).__module__.startswith("tsfault.") for p in parts):
+        return None  # a plugin's code is not in the key of a stored run
     if est is not None and (
         type(est).estimate_from is not Estimator.estimate_from
         or type(est).estimate is not Estimator.estimate
