@@ -86,7 +86,9 @@ KW = {"runs": 5, "seed": 2, "t_final": 1.0, "x0_spread": 0.05, "noise_power": 1e
 
 
 def _rows(rows):
-    return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
+    return [
+        {k: v for k, v in r.items() if k not in ("wall_time_s", "compile_time_s")} for r in rows
+    ]
 
 
 def test_monte_carlo_specialises_once_and_compiles_one_signature(monkeypatch):

@@ -22,6 +22,7 @@ def _table(path):
     data = json.loads(path.read_text())
     for row in data["runs"] if isinstance(data, dict) else data:
         row.pop("wall_time_s")
+        row.pop("compile_time_s", None)
     return data
 
 
@@ -59,6 +60,7 @@ def test_sweep_on_a_cluster_gives_the_local_rows(scheduler):
     for rows in (a, b):
         for row in rows:
             row.pop("wall_time_s")
+            row.pop("compile_time_s", None)
     assert a == b
 
 

@@ -144,3 +144,25 @@ def test_units_in_the_leaderboard():
     assert fault_unit(("a",), {}) == ""
     head = _table([], unit="N·m")
     assert "fault RMSE max [N·m]" in head and "bias [N·m]" in head
+
+
+def test_report_times_say_what_they_are():
+    """The report's times: the reproduction's own wall time, and the loops' run and compile
+    times summed over the cases, said to be summed over the processes when there are several
+    (the sum of two workers' run times can exceed the wall time)."""
+    from tsfault.report.reproduction import headline
+
+    summary = [
+        {"case": "a", "status": "ok", "wall_time_s": 1.5, "compile_time_s": 20.0},
+        {"case": "b", "status": "ok", "wall_time_s": 2.5, "compile_time_s": 0.25},
+    ]
+    rows = dict(headline(summary, elapsed_s=12.0, jobs=2))
+    assert rows["Wall time of this reproduction"] == "12.0 s (2 process(es))"
+    assert rows["Simulation loops' run time, all cases (summed over the processes)"] == "4.0 s"
+    assert rows["Compiling or loading the loops, all cases (summed over the processes)"] == "20.2 s"
+    assert not any("Simulated wall time" in k for k in rows)
+
+
+def test_a_run_reports_its_compile_time_apart(capsys):
+    _status, record = _json(capsys, ["simulate", "ex1-luenberger", "--t-final", "0.05"])
+    assert record["compile_time_s"] >= 0.0 and record["wall_time_s"] >= 0.0

@@ -142,6 +142,7 @@ def _summary(path):
     rows = json.loads(path.read_text())
     for row in rows:
         row.pop("wall_time_s")
+        row.pop("compile_time_s", None)
     return rows
 
 

@@ -180,7 +180,7 @@ def test_report_is_complete_and_self_contained(tmp_path, report_inputs):
     assert "caption of ex1-with-estimate" in page
     # claims with their verdicts and colours
     for c in claims:
-        assert f"<td>{c.id}</td>" in page
+        assert f"<td data-label=\"id\">{c.id}</td>" in page
         bg, _ = VERDICTS[c.verdict]
         assert f"background:{bg}" in page
         assert f"<strong>{c.verdict}</strong></td>" in page
@@ -354,14 +354,17 @@ def test_layout_summary_legend_units_and_collapsed_cases(tmp_path, report_inputs
             in top
         )
     assert "<td>fault RMSE of <code>s2</code></td>" in top and "0.02 N·m" in top
-    # metrics: a unit on every metric column, the units column, a sticky first column
+    # metrics: a unit on every metric column, the units column, compile and run apart; the
+    # table wraps in the page's width and stacks each row below 1100 px (no sideways scroll)
     metrics = page[page.index('id="metrics"') : page.index('id="cases"')]
     heads = re.findall(r"<th>([^<]*)</th>", metrics)
     for h in heads:
-        if any(k in h for k in ("RMSE", "bias", "err", "window", "wall")):
+        if any(k in h for k in ("RMSE", "bias", "err", "window", "compile", "run")):
             assert re.search(r"\[(μ|x|s)\]$", h), h
     assert "μ N·m; x rad, rad/s" in metrics
-    assert '<div class="scroll"><table class="sticky">' in metrics
+    assert '<table class="metrics stack">' in metrics and 'class="scroll"' not in metrics
+    assert "compile or load [s]" in heads and "run [s]" in heads
+    assert 'data-label="fault RMSE [μ]"' in metrics
     # every case is a collapsed <details>, its summary line names status and fault unit
     assert page.count('<details id="case-') == len(CASES)
     assert re.search(r'<details id="case-ex1-diverged">\s*<summary>.*diverged at 7.475 s', page)
@@ -382,7 +385,7 @@ def test_dimensionless_units_cell(tmp_path):
         notes_markdown="",
         meta={},
     ).read_text()
-    assert "<td>– (dimensionless)</td>" in page
+    assert '<td data-label="units of μ and x">– (dimensionless)</td>' in page
 
 
 def test_report_is_written_whole(tmp_path, monkeypatch):

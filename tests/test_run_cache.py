@@ -39,7 +39,7 @@ def _arrays(result) -> dict[str, bytes]:
 
 
 def _metrics(m: dict) -> str:
-    return json.dumps({k: v for k, v in m.items() if k != "wall_time_s"})
+    return json.dumps({k: v for k, v in m.items() if k not in ("wall_time_s", "compile_time_s")})
 
 
 @pytest.mark.parametrize("spec", ["ex2-s2", str(PENDULUM)])

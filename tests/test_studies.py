@@ -61,7 +61,9 @@ def test_sweep_gives_the_same_rows_with_one_or_two_processes():
     b = noise_tau_grid("ex1-constant-s2", jobs=2, **kw)
 
     def strip(rows):
-        return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
+        return [
+            {k: v for k, v in r.items() if k not in ("wall_time_s", "compile_time_s")} for r in rows
+        ]
 
     assert strip(a) == strip(b)  # bit for bit, in the grid's order
     assert [(r["noise_power"], r["tau"], r["seed"]) for r in a] == [

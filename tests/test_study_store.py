@@ -24,6 +24,7 @@ def _table(path):
     data = json.loads(path.read_text())
     for row in data["runs"]:
         row.pop("wall_time_s")
+        row.pop("compile_time_s", None)
     return data
 
 

@@ -127,6 +127,7 @@ def summarise(
             "diverged_at": result.diverged_at,
             "message": result.message,
             "wall_time_s": result.wall_time_s,
+            "compile_time_s": float(result.meta.get("compile_time_s") or 0.0),
         }
     )
     out.update(by_name(out, result))

@@ -227,23 +227,31 @@ def _settle_cell(e: dict[str, Any]) -> str:
 
 
 def _table(entries, *, detection: bool = False, unit: str = "") -> str:
-    """The cell's table; the fault columns' headers carry the fault ``unit``."""
-    extra = "<th>detection delay [s]</th><th>false alarms [1/h]</th><th>isolated</th>"
-    u = f" [{_e(unit)}]" if unit else ""
-    head = (
-        f"<tr><th>rank</th><th>estimator</th><th>derivative</th><th>fault RMSE max{u}</th>"
-        f"<th>fault RMSE per channel{u}</th><th>bias{u}</th><th>max |error|{u}</th>"
-        "<th>settling time [s]</th><th>state RMSE max</th><th>design [s]</th>"
-        f"<th>run [s]</th>{extra if detection else ''}<th>status</th><th>quality</th></tr>"
-    )
+    """The cell's table; the fault columns' headers carry the fault ``unit``. It wraps in the
+    page's width, and on a narrow screen each row stacks as label: value lines (the report's
+    ``table.stack``), so no column is hidden in a sideways scroll."""
+    u = f" [{unit}]" if unit else ""
+    labels = [
+        "rank", "estimator", "derivative", f"fault RMSE max{u}", f"fault RMSE per channel{u}",
+        f"bias{u}", f"max |error|{u}", "settling time [s]", "state RMSE max", "design [s]",
+        "run [s]",
+        *(("detection delay [s]", "false alarms [1/h]", "isolated") if detection else ()),
+        "status", "quality",
+    ]  # fmt: skip
+    head = '<tr class="head">' + "".join(f"<th>{_e(h)}</th>" for h in labels) + "</tr>"
+
+    def td(label: str, html: str, attrs: str = "") -> str:
+        return f'<td data-label="{_e(label)}"{attrs}>{html}</td>'
+
     body = []
     for e in entries:
+        name = f"<code>{_e(e['estimator'])}</code>{_tuning(e)}"
         if e["klass"] == _NOT_APPLICABLE:
+            span = f' colspan="{len(labels) - 4}"'
             body.append(
-                f'<tr class="na"><td>—</td><td><code>{_e(e["estimator"])}</code>{_tuning(e)}</td>'
-                f'<td colspan="{12 if detection else 9}"><span class="msg">'
-                f"{_e(e['reason'])}</span></td>"
-                f"<td>{_e(e['status'])}</td><td>—</td></tr>"
+                f'<tr class="na">{td("rank", "—")}{td("estimator", name)}'
+                + td("reason", f'<span class="msg">{_e(e["reason"])}</span>', span)
+                + f'{td("status", _e(e["status"]))}{td("quality", "—")}</tr>'
             )
             continue
         cls = ' class="diverged"' if e["klass"] == _FAILED else ""
@@ -252,22 +260,20 @@ def _table(entries, *, detection: bool = False, unit: str = "") -> str:
         )
         if e["klass"] == _NO_ESTIMATE:
             status += '<span class="msg">no fault estimate</span>'
-        body.append(
-            f"<tr{cls}><td>{e['rank'] or '—'}</td>"
-            f"<td><code>{_e(e['estimator'])}</code>{_tuning(e)}</td>"
-            f"<td>{_e(e['derivative'])}</td><td class=num><b>{_e(_rmse_cell(e))}</b></td>"
-            f"<td class=num>{_e(_nums(e['fault_rmse']))}</td>"
-            f"<td class=num>{_e(_nums(e['fault_bias']))}</td>"
-            f"<td class=num>{_e(_nums(e['fault_max_abs_error']))}</td>"
-            f"<td class=num>{_e(_settle_cell(e))}</td>"
-            f"<td class=num>{_e(_num(e['state_rmse_max']))}</td>"
-            f"<td class=num>{_e(_num(e['design_time_s'], 3))}</td>"
-            f"<td class=num>{_e(_num(e['run_time_s'], 3))}</td>"
-            + ("".join(f"<td class=num>{_e(c)}</td>" for c in detection_cells(e)) if detection
-               else "")
-            + f"<td>{status}</td><td>{_e(e.get('quality') or '—')}</td></tr>"
-        )  # fmt: skip
-    return f'<div class="scroll"><table>{head}\n' + "\n".join(body) + "</table></div>"
+        values = [
+            (str(e["rank"] or "—"), ""), (name, ""), (_e(e["derivative"]), ""),
+            (f"<b>{_e(_rmse_cell(e))}</b>", " class=num"),
+            *((_e(v), " class=num") for v in (
+                _nums(e["fault_rmse"]), _nums(e["fault_bias"]), _nums(e["fault_max_abs_error"]),
+                _settle_cell(e), _num(e["state_rmse_max"]), _num(e["design_time_s"], 3),
+                _num(e["run_time_s"], 3), *(detection_cells(e) if detection else ()),
+            )),
+            (status, ""), (_e(e.get("quality") or "—"), ""),
+        ]  # fmt: skip
+        pairs = zip(labels, values, strict=True)
+        cells = "".join(td(label, html, attrs) for label, (html, attrs) in pairs)
+        body.append(f"<tr{cls}>{cells}</tr>")
+    return f'<table class="stack wrap">{head}\n' + "\n".join(body) + "</table>"
 
 
 def _settings_table(bench) -> str:

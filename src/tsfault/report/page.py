@@ -4,7 +4,8 @@ the reading notes (errata and open choices).
 Layout, top to bottom: a one-screen summary (each claim with its verdict in colour, the
 legend of the verdicts, the headline numbers with their units), the contents, the claims
 with their evidence, the metrics of every case (units in a column of their own; the table
-scrolls inside its container with the case name in a sticky first column), the further
+wraps in the page's width, and below 1100 px each case's row stacks as label: value lines,
+so no column is clipped), the further
 sections (the bench), one collapsible ``<details>`` per case with its figures, the notes
 (collapsed), what was run, and the appendix sections (the reference).
 
@@ -234,7 +235,8 @@ _METRICS_HEAD = (
     "units of μ and x",
     "eval window [s]",
     "T–S region [s]",
-    "wall time [s]",
+    "compile or load [s]",
+    "run [s]",
     "controller",
     "gains",
 )
@@ -261,6 +263,7 @@ def _metrics_rows(summary, cases_with_figures) -> list[dict[str, Any]]:
             (_units_cell(m), False),
             ("[" + _nums(window) + "]" if window else "—", True),
             (_region_cell(m), False),
+            (_num(m.get("compile_time_s"), 3), True),
             (_num(m.get("wall_time_s"), 3), True),
             (m.get("controller", "—"), False),
             (_plain(m.get("gains", "—")), False),

@@ -6,6 +6,7 @@ import datetime as _dt
 import functools
 import json
 import platform
+import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
@@ -153,8 +154,14 @@ def _headline_value(m: dict[str, Any], what: str) -> str:
     return "fault RMSE " + " / ".join(f"{v:.3g}" for v in rmse) + unit
 
 
-def headline(summary: Sequence[dict[str, Any]]) -> list[tuple[str, str]]:
-    """``(label, value)`` rows of the report's headline numbers, with their units."""
+def headline(
+    summary: Sequence[dict[str, Any]], *, elapsed_s: float | None = None, jobs: int = 1
+) -> list[tuple[str, str]]:
+    """``(label, value)`` rows of the report's headline numbers, with their units.
+
+    The times: ``elapsed_s``, the reproduction's own wall time (start to report); the run
+    time of the cases' loops and their compile-or-load time, each summed over the cases. With
+    ``jobs`` worker processes the sums can exceed the wall time, which the label says."""
     by_case = {m["case"]: m for m in summary}
     rows = [
         (label, _headline_value(by_case[case], what))
@@ -165,9 +172,14 @@ def headline(summary: Sequence[dict[str, Any]]) -> list[tuple[str, str]]:
     if window:
         rows.append(("Errors taken on the evaluation window", f"[{window[0]:g}, {window[1]:g}] s"))
     n_div = sum(1 for m in summary if m.get("status") == "diverged")
-    wall = sum(float(m.get("wall_time_s") or 0.0) for m in summary)
+    run = sum(float(m.get("wall_time_s") or 0.0) for m in summary)
+    load = sum(float(m.get("compile_time_s") or 0.0) for m in summary)
     rows.append(("Cases run (of them diverged)", f"{len(summary)} ({n_div})"))
-    rows.append(("Simulated wall time, all cases", f"{wall:.1f} s"))
+    if elapsed_s is not None:
+        rows.append(("Wall time of this reproduction", f"{elapsed_s:.1f} s ({jobs} process(es))"))
+    summed = " (summed over the processes)" if jobs > 1 else ""
+    rows.append((f"Simulation loops' run time, all cases{summed}", f"{run:.1f} s"))
+    rows.append((f"Compiling or loading the loops, all cases{summed}", f"{load:.1f} s"))
     return rows
 
 
@@ -229,6 +241,7 @@ def reproduce(
     asked for, runs again).
     """
     out = Path(out)
+    started = time.perf_counter()
     names = list(cases) if cases else [c.name for c in paper_cases()]
     for name in names:
         if not get_case(name).is_paper:  # fail fast on an unknown name, before any work
@@ -287,7 +300,7 @@ def reproduce(
                 "bench": "run (bench/)" if board is not None else "not run (--bench)",
             },
             sections=[section(board)],
-            headline=headline(summary),
+            headline=headline(summary, elapsed_s=time.perf_counter() - started, jobs=jobs),
             appendix=[reference_section(PAPER)],
         )
         written.append(report)

@@ -28,17 +28,25 @@ def run_prepared(prep: Prepared) -> SimulationResult:
 
 
 def timed_run(prep: Prepared) -> tuple:
-    """``(S, R, status, k_fail, i_fail, s_last, wall)``: the compiled loop's rows and its wall
-    time."""
+    """``(S, R, status, k_fail, i_fail, s_last, wall, compile)``: the compiled loop's rows, the
+    wall time of its run, and that of a first call of no steps before it, which compiles the
+    loop or loads it from the cache (numba compiles on the first call: timed with the run, a
+    run that diverged at its first step took the 23 s of its compilation; a ready loop's
+    first call takes microseconds). A run loaded whole from the cache has no such call."""
+    compile_s = 0.0
+    if hasattr(prep, "_run"):  # a Prepared (a FrozenRun's loop is loaded with it)
+        t0 = time.perf_counter()
+        prep.run(n_steps=0)
+        compile_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     rows = prep.run()
-    return (*rows, time.perf_counter() - t0)
+    return (*rows, time.perf_counter() - t0, compile_s)
 
 
 def outcome(prep: Prepared, rows: tuple) -> SimulationResult:
     """The :class:`SimulationResult` of the rows of :func:`timed_run` (a failed run's message
     names the offending state and, for non-finite values, the premise's cause)."""
-    S, R, status, k_fail, i_fail, s_last, wall = rows
+    S, R, status, k_fail, i_fail, s_last, wall, *more = rows
     scenario = prep.scenario
     t = np.arange(S.shape[0]) * scenario.dt * scenario.record_stride
     keep = S.shape[0]
@@ -61,6 +69,7 @@ def outcome(prep: Prepared, rows: tuple) -> SimulationResult:
         offending=offending,
         wall=wall,
         method=scenario.method,
+        compile_s=more[0] if more else 0.0,
     )
 
 
@@ -134,6 +143,7 @@ def package(
     offending,
     wall: float,
     method: str,
+    compile_s: float = 0.0,
 ) -> SimulationResult:
     """Wrap recorded rows (augmented states ``S``, signals ``R``) as a SimulationResult.
 
@@ -164,5 +174,5 @@ def package(
         extra_states=k.block(S, "xd"),
         controller_states=k.block(S, "xc") if "xc" in k.states else S[:, :0],
         extra_signals={r: k.signal(R, r) for r in k.record.blocks if r not in _SIGNALS},
-        meta={**meta, **prep.labels()},
+        meta={**meta, **prep.labels(), "compile_time_s": compile_s},
     )
