@@ -26,8 +26,8 @@ baseline as much): the load average is printed alongside.
 ``--lanes``: the Monte Carlo lanes rows instead (issue 23 item 5, explicit Euler, the target
 ``<= 1.0 ×`` the hand loop's ``runs × one Euler run ÷ jobs``), all measured in this run:
 
-* the loop alone, per run: one run at a time (``Prepared.run``) and :data:`LANES` runs in one
-  lane call (``tsfault.sim.lanes``), against one Euler hand run;
+* the loop and its result, per run: one run at a time (``run_prepared``) and 8 runs in one
+  lane call (``tsfault.sim.lanes.run_lanes``), against one Euler hand run;
 * ``monte_carlo(..., method="euler")`` of ``--runs`` runs on ``--jobs`` processes, one run at a
   time and with ``lanes=True``, against ``runs × one Euler hand run ÷ jobs``.
 
@@ -96,8 +96,9 @@ def api_time(args, mc_args: list[str]) -> float:
 
 
 def loop_per_run(repeats: int) -> dict[str, float]:
-    """Seconds per run of the ex2-s2 Euler loop (10^5 steps, every step recorded), best of
-    ``repeats``: one run at a time and LANES runs in one lane call."""
+    """Seconds per run of the ex2-s2 Euler loop (10^5 steps, every step recorded) and its
+    result (a SimulationResult), best of ``repeats``: one run at a time (``run_prepared``) and
+    LANES runs in one lane call (``run_lanes``)."""
     import timeit
     from dataclasses import replace
 
@@ -106,6 +107,7 @@ def loop_per_run(repeats: int) -> dict[str, float]:
     from tsfault.app.cases import build_case
     from tsfault.app.studies import study_batch
     from tsfault.sim.lanes import LANES, run_lanes
+    from tsfault.sim.outcome import run_prepared
 
     setup = build_case(CASE)
     sc = replace(setup.scenario, method="euler")
@@ -115,7 +117,7 @@ def loop_per_run(repeats: int) -> dict[str, float]:
              for _ in range(LANES)]  # fmt: skip
     run_lanes(preps[:1])  # compile (or load) both kernels
     preps[0].run(n_steps=1)
-    one = min(timeit.repeat(preps[0].run, number=1, repeat=repeats))
+    one = min(timeit.repeat(lambda: run_prepared(preps[0]), number=1, repeat=repeats))
     lanes = min(timeit.repeat(lambda: run_lanes(preps), number=1, repeat=repeats)) / LANES
     return {"one at a time": one, f"lanes ({LANES} per call)": lanes}
 
@@ -144,7 +146,7 @@ def lanes_rows(args, mc_args: list[str]) -> None:
           f"on {os.cpu_count()} CPUs")  # fmt: skip
     print(f"  hand loop, one Euler run: {hand * 1e3:.1f} ms")
     for name, t in loop.items():
-        print(f"  the loop alone, {name:<22} {t * 1e3:7.1f} ms per run   ratio {t / hand:5.2f}")
+        print(f"  loop and result, {name:<20} {t * 1e3:7.1f} ms per run   ratio {t / hand:5.2f}")
     print(
         f"  ideal = {args.runs} x one Euler hand run / {args.jobs} jobs = {ideal:.2f} s; "
         "target: lanes ratio <= 1.0 (stretch 0.5)"
