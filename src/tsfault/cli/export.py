@@ -51,6 +51,7 @@ def run(args: argparse.Namespace) -> int:
     from tsfault.app.resolve import resolve
     from tsfault.cli.output import emit, out_dir
     from tsfault.export import c_identifier, check_export, export_setup, write_export
+    from tsfault.files import atomic_write
 
     out = out_dir(args.out)
     assert out is not None
@@ -87,8 +88,19 @@ def run(args: argparse.Namespace) -> int:
             "muhat_max_rel_error": result.muhat_rel, "same_bits": result.same_bits,
             "compiler": result.compiler, "diverged": result.diverged,
         }  # fmt: skip
+        readme = out / "README.md"
+        atomic_write(readme, [readme.read_text(encoding="utf-8"), _check_section(result, args)])
         if args.precision == "double" and result.worst > 1e-12:
             print("check: FAILED: the C differs from Python by more than 1e-12", file=sys.stderr)
             status = 1
     emit(args, record)
     return status
+
+
+def _check_section(result, args: argparse.Namespace) -> str:
+    """The README's record of ``--check``: the comparison with Python's double precision."""
+    return (
+        f"\n## Check\n\n`tsfault export --check` ({args.precision}): the driver on the case's "
+        f"own closed-loop log against OnlineEstimator (double precision), sample by sample: "
+        f"{result.text()}.\n"
+    )

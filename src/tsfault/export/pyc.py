@@ -73,7 +73,11 @@ class Precision:
         if self.name == "float":
             import numpy as np
 
-            text = repr(float(np.float32(value)))
+            with np.errstate(over="ignore"):
+                single = float(np.float32(value))
+            if math.isinf(single):  # beyond the float range: what the conversion gives
+                return "INFINITY" if single > 0 else "-INFINITY"
+            text = repr(single)
             if "e" not in text and "." not in text:
                 text += ".0"
             return text + "f"
