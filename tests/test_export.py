@@ -64,8 +64,10 @@ def _check_all(targets: list[str], folder: Path, n_max: int, cc: str, precision=
         made[target] = _export_and_log(target, folder, n_max, precision,
                                        name=None if precision == "double" else
                                        c_identifier(Path(target).stem) + "_f")  # fmt: skip
-    exe = build_many(cc, {e.name: folder / e.name for e, *_ in made.values()}, folder / "all",
-                     flags)  # fmt: skip
+    folders = {e.name: folder / e.name for e, *_ in made.values()}
+    exe = build_many(cc, folders, folder / "all", flags)
+    if CLANG is not None and cc != CLANG:  # warning-free under clang too (-Werror)
+        build_many(CLANG, folders, folder / "all-clang", flags)
     results = {}
     for target, (export, plan, log, log_path) in made.items():
         out_csv = folder / export.name / "o.csv"
@@ -299,7 +301,10 @@ def test_every_registered_kind_exports_and_matches(tmp_path):
         log = case_log(plan, 300)
         made[kind] = (export, plan, log, write_log(log, tmp_path / name / "log.csv",
                                                    plan.layout.m, plan.layout.p))  # fmt: skip
-    exe = build_many(CC, {e.name: tmp_path / e.name for e, *_ in made.values()}, tmp_path / "k")
+    folders = {e.name: tmp_path / e.name for e, *_ in made.values()}
+    exe = build_many(CC, folders, tmp_path / "k")
+    if CLANG is not None:  # warning-free under clang too (-Werror)
+        build_many(CLANG, folders, tmp_path / "k-clang")
     for kind, (export, plan, log, path) in made.items():
         out, diverged = run_driver([str(exe), export.name], path, tmp_path / f"{kind}.csv")
         res = compare(out, plan, reference(plan, log), CC, diverged)

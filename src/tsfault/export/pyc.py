@@ -557,7 +557,7 @@ class _FunctionTranslator:
             return (*self.block(st.body if cond.const else st.orelse, depth), _ends(
                 st.body if cond.const else st.orelse))
         body, fb = self.block(st.body, depth + 1)
-        lines = [f"{pad}if ({cond.c}) {{", *body]
+        lines = [f"{pad}if ({_outer_parens_off(cond.c)}) {{", *body]
         fe = Flops()
         if st.orelse:
             other, fe = self.block(st.orelse, depth + 1)
@@ -899,6 +899,19 @@ class _FunctionTranslator:
         if cf.returns is None and not statement:
             self.fail(node, f"the value of {f.py.__name__}, which returns nothing")
         return Value(f"{cf.name}({', '.join(cargs)})", cf.returns or "void", flops)
+
+
+def _outer_parens_off(text: str) -> str:
+    """``(a == b)`` -> ``a == b`` (clang warns of ``if ((a == b))``); other text as it is."""
+    if not (text.startswith("(") and text.endswith(")")):
+        return text
+    depth = 0
+    for i, ch in enumerate(text):
+        depth += ch == "("
+        depth -= ch == ")"
+        if depth == 0 and i < len(text) - 1:
+            return text  # "(a) && (b)": the first group closes early
+    return text[1:-1]
 
 
 def _literal(v: Value) -> str:
