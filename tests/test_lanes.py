@@ -67,8 +67,9 @@ def test_monte_carlo_rows_are_the_same_with_lanes():
     plain = monte_carlo(CASE, **kw)
     lanes = monte_carlo(CASE, lanes=True, jobs=2, **kw)
     for a, b in zip(plain, lanes, strict=True):
-        a.pop("wall_time_s")
-        b.pop("wall_time_s")
+        for timing in ("wall_time_s", "compile_time_s"):  # seconds, not results
+            a.pop(timing, None)
+            b.pop(timing, None)
         assert a == b
 
 
