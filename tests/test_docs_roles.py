@@ -4,9 +4,8 @@ import importlib.util
 import re
 from pathlib import Path
 
+import griffe  # the [test] extra installs it (and [docs], through mkdocstrings-python)
 import pytest
-
-griffe = pytest.importorskip("griffe")  # the [docs] extra, installed by CI
 
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("sphinx_roles", ROOT / "docs/_ext/sphinx_roles.py")

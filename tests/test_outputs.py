@@ -166,3 +166,32 @@ def test_report_times_say_what_they_are():
 def test_a_run_reports_its_compile_time_apart(capsys):
     _status, record = _json(capsys, ["simulate", "ex1-luenberger", "--t-final", "0.05"])
     assert record["compile_time_s"] >= 0.0 and record["wall_time_s"] >= 0.0
+
+
+def test_detect_warns_when_a_noise_free_threshold_is_above_the_fault():
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from tsfault.bench.detect import threshold_warnings
+
+    thresholds = {"abs": {"values": [0.75, 0.1]}, "cusum": {"values": [9.0, 9.0]}}
+    record = {"settings": {"residual": "fault"}, "thresholds": thresholds}
+    faulty = SimpleNamespace(mu=np.array([[0.0, 0.0], [0.5, 0.5]]))
+    quiet = SimpleNamespace(process_noise=None, measurement_noise=None)
+    (text,) = threshold_warnings(record, faulty, ("u1", "u2"), quiet)
+    assert "u1 (0.75) is above the fault itself (max |μ| = 0.5)" in text
+    noisy = SimpleNamespace(process_noise=SimpleNamespace(power=1e-5), measurement_noise=None)
+    assert threshold_warnings(record, faulty, ("u1", "u2"), noisy) == []
+
+
+def test_a_pd_controller_kind_is_shown_the_expression_law(tmp_path):
+    from tsfault.config import load_config
+    from tsfault.errors import ConfigError
+
+    source = Path(__file__).resolve().parents[1] / "examples" / "pendulum_affine_s2ts.toml"
+    text = source.read_text(encoding="utf-8").replace('kind = "expression"', 'kind = "pd"')
+    path = tmp_path / "pd.toml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(ConfigError, match=r'PD law is written as kind = "expression"'):
+        load_config(path)

@@ -65,10 +65,25 @@ def test_check_warns_when_state_premises_are_not_measured():
     from tsfault.config import check_report
 
     examples = Path(__file__).resolve().parents[1] / "examples"
-    assert "WARNING: the premise variables ['x1**2', 'x2**3'] use states that no output" in (
+    assert "WARNING: the premise variable(s) ['x1**2', 'x2**3'] use states that no output" in (
         check_report(examples / "mass_spring_damper_s2.toml")
     )
     assert "WARNING: the premise" not in check_report(examples / "paper_example2_s2.toml")
+
+
+def test_check_lists_only_the_premises_of_unmeasured_states(tmp_path):
+    """With a second output measuring x1, x1**2 is measured: only x2**3 is named."""
+    from pathlib import Path
+
+    from tsfault.config import check_report
+
+    source = Path(__file__).resolve().parents[1] / "examples" / "mass_spring_damper_s2.toml"
+    text = source.read_text(encoding="utf-8")
+    text = text.replace('y = "2*x1 + x2"', 'y = "2*x1 + x2"\npos = "x1"')
+    path = tmp_path / "msd_pos.toml"
+    path.write_text(text, encoding="utf-8")
+    report = check_report(path)
+    assert "WARNING: the premise variable(s) ['x2**3'] use states" in report
 
 
 def test_an_estimate_on_a_log_names_the_undefined_premise(tmp_path):

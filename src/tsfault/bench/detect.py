@@ -109,9 +109,39 @@ def detect(
         "seed": sc.seed,
         **study,
     }
+    record["warnings"] = threshold_warnings(record, faulty, setup.plant.input_names, sc)
     extra = {"seed": sc.seed, "noise_power": noise, "detection": study}
     metrics = summarise(faulty, case=target, window=setup.eval_window, extra=extra)
     return record, metrics
+
+
+def threshold_warnings(record: dict[str, Any], faulty, inputs, sc) -> list[str]:
+    """On a noise-free run of the fault residual: a warning for each channel whose |μ̂|
+    threshold (statistic ``abs``) is above the fault's own amplitude (max |μ| of the faulty
+    run), which that fault can then never cross: without noise the calibration measures only
+    the fault-free runs' transients (their x0 spread), not a noise floor."""
+    noisy = any(getattr(n, "power", 0.0) for n in (sc.process_noise, sc.measurement_noise))
+    if noisy or record["settings"].get("residual") != "fault":
+        return []
+    import numpy as np
+
+    mu = np.asarray(faulty.mu, dtype=float)
+    amplitude = np.nanmax(np.abs(mu), axis=0) if mu.size else np.zeros(0)
+    out = []
+    for name, th in record["thresholds"].items():
+        if name != "abs":  # only |μ̂| is compared in the fault's units (CUSUM sums it)
+            continue
+        for j, value in enumerate(th["values"]):
+            if value is None or j >= amplitude.size or not value > amplitude[j]:
+                continue
+            out.append(
+                f"the |μ̂| threshold on {inputs[j]} ({value:.4g}) is above the fault itself "
+                f"(max |μ| = {amplitude[j]:.4g}): this noise-free case's calibration measured "
+                "only the fault-free runs' transients (--x0-spread), so the fault cannot be "
+                "detected; start the monitoring later (--monitor-from), draw a smaller "
+                "--x0-spread, or give --threshold"
+            )
+    return out
 
 
 def write_detection(record: dict[str, Any], metrics: dict[str, Any], out: Path) -> list[Path]:

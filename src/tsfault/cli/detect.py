@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from tsfault.cli.argtypes import (
     float_list,
@@ -83,6 +84,8 @@ def run(args: argparse.Namespace) -> int:
         t_final=args.t_final, jobs=args.jobs,
     )  # fmt: skip
     print(table(record))
+    for text in record.get("warnings", ()):
+        print(f"tsfault: warning: {text}", file=sys.stderr)
     paths = []
     if out is not None:
         paths = write_detection(record, metrics, out)

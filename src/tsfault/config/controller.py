@@ -27,12 +27,24 @@ from tsfault.model.ts_model import TSModel
 KINDS = schema_tables.CONTROLLER_KINDS
 TIME = sp.Symbol("t")
 
+#: Names of control laws that are no kind of their own: each is an expression law.
+LAW_KINDS = {"pd": "PD", "p": "proportional"}
+
 
 def parse_controller(
     sec: Section | None, plant: NonlinearPlant, model: TSModel | None
 ) -> PDCController | ExpressionController | PIController | None:
     if sec is None:
         return None
+    own_law = LAW_KINDS.get(str(sec.raw("kind", "none")).strip().lower())
+    if own_law is not None:  # a named law that is not a kind: say how to write it
+        raise sec.fail(
+            f"kind = {sec.raw('kind')!r}: a {own_law} law is written as kind = \"expression\" "
+            "with one expression per input in [controller.law], e.g. u = \"-kp*(x1 - r) - "
+            "kd*x2\" (kp, kd in [plant.parameters], r a number or an expression in t); 'pdc' "
+            "is the T–S parallel distributed compensation, 'pi' state feedback with integral "
+            "action"
+        )
     kind = sec.string("kind", choices=KINDS, hint="none, pdc, expression or pi")
     sec.check_table(schema_tables.CONTROLLER, kind=kind)
     if kind == "none":

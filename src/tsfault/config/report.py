@@ -183,15 +183,15 @@ def _setup_lines(config: Config) -> list[str]:
             f"{est.premise_source}" + (f", tau = {est.tau:g}" if est.tau is not None else "")
         )
         model = config.model
-        if (
-            est.premise_source == "state"
-            and model is not None
-            and model.n_rules > 1
-            and output_states(config.plant, model.premise.variables) is None
-        ):
+        unmeasured = (
+            [v for v in model.premise.variables if output_states(config.plant, [v]) is None]
+            if est.premise_source == "state" and model is not None and model.n_rules > 1
+            else []
+        )  # only the variables whose states no output measures (sin(x1)/x1 is fine if y = x1)
+        if unmeasured:
             lines.append(
-                f"  WARNING: the premise variables {list(model.premise.variables)} use states "
-                "that no output measures, but premise_source = 'state' takes them from the true "
+                f"  WARNING: the premise variable(s) {unmeasured} use states that no output "
+                "measures, but premise_source = 'state' takes them from the true "
                 "state (a simulation can, a real system cannot): set premise_source = "
                 "'estimate', or measure those states (tsfault estimate on a log without them "
                 "falls back to the estimate)"
