@@ -190,3 +190,24 @@ def test_key_names_the_installed_cvxpy_distribution():
     assert name in {"cvxpy", "cvxpy-base"}
     assert version == metadata.version(name) == cvxpy.__version__
     assert store.version(("no-such-distribution-xyz",)) == "absent"
+
+
+def test_a_stored_gain_check_is_the_solved_one_bit_for_bit(private_cache, monkeypatch):
+    from tsfault.design import observer_gains
+    from tsfault.design.observer_gains import check_gains
+
+    K = design_observer_gains(A_BAR, C, alpha=0.3, cache=False).gains
+    monkeypatch.setenv("TSFAULT_DESIGN_CACHE", "0")
+    plain = check_gains(A_BAR, C, K)
+    monkeypatch.delenv("TSFAULT_DESIGN_CACHE")
+    first = check_gains(A_BAR, C, K)  # solves and stores
+    monkeypatch.setattr(observer_gains, "solve", lambda *a, **k: pytest.fail("solved again"))
+    again = check_gains(A_BAR, C, K)
+    for check in (first, again):
+        for f in ("P", "block_max_eig", "eigenvalues"):
+            assert getattr(check, f).tobytes() == getattr(plain, f).tobytes(), f
+        assert (check.lmi_bound, check.common_P, check.message, check.solver_status) == (
+            plain.lmi_bound, plain.common_P, plain.message, plain.solver_status
+        )
+    with pytest.raises(pytest.fail.Exception, match="solved again"):
+        check_gains(A_BAR, C, K * 1.01)  # other gains are not the stored check

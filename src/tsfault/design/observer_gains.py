@@ -480,8 +480,6 @@ def check_gains(
 
     Raises :class:`DesignError` if Clarabel does not return ``"optimal"``.
     """
-    import cvxpy as cp
-
     a, c, k = as_stacks(A_bar, C, K)
     if k is None:  # pragma: no cover - K is a required argument
         raise InvalidValueError("K is required")
@@ -489,35 +487,17 @@ def check_gains(
     cond_max = _positive("cond_max", cond_max)
     if cond_max <= 1.0:
         raise InvalidValueError(f"cond_max is {cond_max!r}; expected > 1")
-    L, n = c.shape[0], c.shape[2]
     eigs = closed_loop_eigs(a, c, k)
     max_real = eigs.real.max(axis=2)
     hurwitz = max_real < 0.0
     diag_ok = bool(np.all(np.diag(hurwitz)))
     all_ok = bool(np.all(hurwitz))
 
-    M = [[a[i] - k[i] @ c[j] for j in range(L)] for i in range(L)]
-    scale = max(1.0, max(float(np.linalg.norm(M[i][j], 2)) for i in range(L) for j in range(L)))
-    P = cp.Variable((n, n), symmetric=True)
-    t = cp.Variable()
-    eye = np.eye(n)
-
-    def phi(i: int, j: int):
-        X = P @ (M[i][j] / scale)
-        return X + X.T + (2.0 * alpha / scale) * P
-
-    cons = [sym(P) - eye >> 0, cond_max * eye - sym(P) >> 0]
-    for i in range(L):
-        cons.append(t * eye - sym(phi(i, i)) >> 0)
-        for j in range(i + 1, L):
-            cons.append(t * eye - sym(phi(i, j) + phi(j, i)) >> 0)
-    problem = cp.Problem(cp.Minimize(t), cons)
-    status = solve(problem, "check_gains: common Lyapunov matrix LMI")
-
-    Pn = 0.5 * (P.value + P.value.T)
+    P_value, t_value, scale, status = _common_lyapunov(a, c, k, alpha, cond_max)
+    Pn = 0.5 * (P_value + P_value.T)
     blocks = block_max_eigs(Pn, a, c, k, alpha)
     p_min = float(np.linalg.eigvalsh(Pn)[0])
-    t_star = float(t.value) * scale
+    t_star = t_value * scale
     common = bool(np.all(blocks < 0.0) and p_min > 0.0)
     if common:
         msg = (
@@ -552,3 +532,55 @@ def check_gains(
         solver_status=status,
         message=msg,
     )
+
+
+#: Kind of the stored common-P searches of :func:`check_gains` (:mod:`tsfault.design.cache`).
+_CHECK_KIND = "check_gains"
+
+
+def _common_lyapunov(
+    a, c, k, alpha: float, cond_max: float
+) -> tuple[np.ndarray, float, float, str]:
+    """``(P, t, scale, status)`` of the LMI of :func:`check_gains`: the solver's ``P`` and
+    ``t`` (blocks scaled by ``scale``). Stored in the design cache (exact float64 bits), so a
+    later check of the same gains solves nothing; its certificate is computed from ``P`` in
+    numpy either way."""
+    L, n = c.shape[0], c.shape[2]
+    M = [[a[i] - k[i] @ c[j] for j in range(L)] for i in range(L)]
+    scale = max(1.0, max(float(np.linalg.norm(M[i][j], 2)) for i in range(L) for j in range(L)))
+    inputs = {"A_bar": a, "C": c, "K": k}
+    options = {"alpha": alpha, "cond_max": cond_max}
+    if design_cache.enabled():
+        stored = design_cache.load(_CHECK_KIND, inputs, options)
+        if stored is not None:
+            arrays, scalars = stored
+            P, t, status = arrays.get("P"), scalars.get("t"), scalars.get("solver_status")
+            if (
+                P is not None and P.shape == (n, n) and isinstance(t, float)
+                and isinstance(status, str)
+            ):  # fmt: skip
+                return P, t, scale, status
+    import cvxpy as cp
+
+    P = cp.Variable((n, n), symmetric=True)
+    t = cp.Variable()
+    eye = np.eye(n)
+
+    def phi(i: int, j: int):
+        X = P @ (M[i][j] / scale)
+        return X + X.T + (2.0 * alpha / scale) * P
+
+    cons = [sym(P) - eye >> 0, cond_max * eye - sym(P) >> 0]
+    for i in range(L):
+        cons.append(t * eye - sym(phi(i, i)) >> 0)
+        for j in range(i + 1, L):
+            cons.append(t * eye - sym(phi(i, j) + phi(j, i)) >> 0)
+    problem = cp.Problem(cp.Minimize(t), cons)
+    status = solve(problem, "check_gains: common Lyapunov matrix LMI")
+
+    P_value, t_value = np.array(P.value, dtype=float), float(t.value)
+    if design_cache.enabled():
+        design_cache.store(
+            _CHECK_KIND, inputs, options, {"P": P_value}, {"t": t_value, "solver_status": status}
+        )
+    return P_value, t_value, scale, status
