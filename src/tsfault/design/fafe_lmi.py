@@ -17,7 +17,8 @@ above does (docs/methods/fafe.md). Γ does not enter: any Γ ≻ 0 keeps the cer
 
 The equality is imposed exactly: ``(P, F)`` is parametrised over a numerical basis of the
 subspace ``{Bᵀ P = F C}`` (:func:`equality_subspace`), so its residual is rounding only; it is
-re-checked (componentwise relative residual ≤ :data:`EQUALITY_TOL`, else DesignError). cvxpy
+re-checked (residual in balanced units relative to its terms ≤ :data:`EQUALITY_TOL`, else
+DesignError: :func:`equality_residual`). cvxpy
 is imported inside the solve only.
 
 Units. The LMI is solved on the balanced model (:mod:`tsfault.model.scaling`:
@@ -52,8 +53,8 @@ from tsfault.errors import DesignError, NotApplicableError
 from tsfault.model.scaling import balance_model, equilibrate, relative_rank
 from tsfault.model.ts_model import TSModel
 
-#: Largest accepted residual of an equality constraint, componentwise relative
-#: (:func:`equality_residual`: ``|Bᵀ P − F C|`` over ``|B|ᵀ |P| + |F| |C|``).
+#: Largest accepted residual of an equality constraint, in balanced units relative to the sizes
+#: of its terms (:func:`equality_residual`).
 EQUALITY_TOL = 1e-8
 #: Relative tolerance of the structure tests (ranks, input directions).
 STRUCTURE_TOL = 1e-9
@@ -312,20 +313,29 @@ def check_fafe(model: TSModel, gains, F, P, sigma: float, alpha: float) -> dict:
     F = np.asarray(F, float)
     blocks = fafe_blocks(model, P, W, F, b, sigma, alpha)
     eig = np.array([scaled_max_eig(X) for X in blocks])
+    sc = balance_model(model)
     resid = max(
-        equality_residual(model.B[i].T, P, b[i] * F, C) for i in range(model.n_rules)
+        equality_residual(model.B[i].T, P, b[i] * F, C, sc) for i in range(model.n_rules)
     )
     return {"blocks": eig, "P_min": positive_definite_margin(P), "residual": resid, "b": b}
 
 
-def equality_residual(X, P, F, C) -> float:
-    """``max |X P − F C| / (|X| |P| + |F| |C|)`` (componentwise; 0 where both sides are exactly
-    0): the rounding of an exact equality, the same in any units."""
-    err = np.abs(X @ P - F @ C)
-    size = np.abs(X) @ np.abs(P) + np.abs(F) @ np.abs(C)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rel = np.where(size > 0, err / np.where(size > 0, size, 1.0), np.where(err > 0, np.inf, 0))
-    return float(np.max(rel)) if rel.size else 0.0
+def equality_residual(X, P, F, C, sc) -> float:
+    """``max |X̃ P̃ − F̃ C̃| / (‖X̃‖ ‖P̃‖ + ‖F̃‖ ‖C̃‖)`` for ``X = Bᵀ`` (m, n): the residual of
+    ``Bᵀ P = F C`` after the exact diagonal change to the balanced units ``sc``
+    (``X̃ = D_u X D_x⁻¹``, ``P̃ = D_x P D_x``, ``F̃ = D_u F D_y``, ``C̃ = D_y⁻¹ C D_x``;
+    :mod:`tsfault.model.scaling`), relative to the sizes of its terms: the same in any units.
+    (Componentwise it would not do: an entry the equality makes exactly 0 is rounding-small on
+    both sides.)"""
+    ux = sc.u[:, None] * sc.x[None, :]
+    E = (X @ P - F @ C) * ux
+    Xt, Pt = X * (sc.u[:, None] / sc.x[None, :]), P * np.outer(sc.x, sc.x)
+    Ft, Ct = F * np.outer(sc.u, sc.y), C * (sc.x[None, :] / sc.y[:, None])
+    size = np.linalg.norm(Xt, 2) * np.linalg.norm(Pt, 2) + np.linalg.norm(Ft, 2) * np.linalg.norm(
+        Ct, 2
+    )
+    err = float(np.max(np.abs(E))) if E.size else 0.0
+    return err / size if size > 0 else (0.0 if err == 0 else math.inf)
 
 
 def positive_definite_margin(P) -> float:

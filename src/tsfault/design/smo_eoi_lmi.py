@@ -15,8 +15,8 @@ the equality subspace (exact to rounding), solved on the balanced model and mapp
 plant's units (``L = D_x L̃ D_y⁻¹``, ``P = D_x⁻¹ P̃ D_x⁻¹``, ``F_i = D_u⁻¹ F̃_i D_y⁻¹``),
 normalised to ``max_i ‖F_i C B_i‖₂ = 1`` (``F_i C B_i = B_iᵀ P B_i ≻ 0``; for one input
 ``s = F(z) e_y`` is then in the fault's units, like ``ρ`` and ``δ``, whatever the units of the
-states and outputs) and re-checked in numpy in the plant's units (componentwise relative
-residual ≤ :data:`~tsfault.design.fafe_lmi.EQUALITY_TOL`, every block < 0, P ≻ 0).
+states and outputs) and re-checked in numpy in the plant's units (equality residual in
+balanced units ≤ :data:`~tsfault.design.fafe_lmi.EQUALITY_TOL`, every block < 0, P ≻ 0).
 """
 
 from __future__ import annotations
@@ -102,11 +102,12 @@ def check_smo_eoi(model: TSModel, gains, F, P, alpha: float) -> dict:
     P = 0.5 * (np.asarray(P, float) + np.asarray(P, float).T)
     gains, F = np.asarray(gains, float), np.asarray(F, float)
     eig, resid = [], 0.0
+    sc = balance_model(model)
     for i in range(model.n_rules):
         X = P @ (model.A[i] - gains[i] @ C)
         blk = X + X.T + 2.0 * alpha * P
         eig.append(scaled_max_eig(blk))
-        resid = max(resid, equality_residual(model.B[i].T, P, F[i], C))  # (P B_i − Cᵀ F_iᵀ)ᵀ
+        resid = max(resid, equality_residual(model.B[i].T, P, F[i], C, sc))  # (P B_i − Cᵀ F_iᵀ)ᵀ
     return {"blocks": np.array(eig), "P_min": positive_definite_margin(P), "residual": resid}
 
 
