@@ -562,23 +562,23 @@ def _common_lyapunov(
                 return P, t, scale, status
     import cvxpy as cp
 
-    P = cp.Variable((n, n), symmetric=True)
-    t = cp.Variable()
+    Pv = cp.Variable((n, n), symmetric=True)
+    tv = cp.Variable()
     eye = np.eye(n)
 
     def phi(i: int, j: int):
-        X = P @ (M[i][j] / scale)
-        return X + X.T + (2.0 * alpha / scale) * P
+        X = Pv @ (M[i][j] / scale)
+        return X + X.T + (2.0 * alpha / scale) * Pv
 
-    cons = [sym(P) - eye >> 0, cond_max * eye - sym(P) >> 0]
+    cons = [sym(Pv) - eye >> 0, cond_max * eye - sym(Pv) >> 0]
     for i in range(L):
-        cons.append(t * eye - sym(phi(i, i)) >> 0)
+        cons.append(tv * eye - sym(phi(i, i)) >> 0)
         for j in range(i + 1, L):
-            cons.append(t * eye - sym(phi(i, j) + phi(j, i)) >> 0)
-    problem = cp.Problem(cp.Minimize(t), cons)
+            cons.append(tv * eye - sym(phi(i, j) + phi(j, i)) >> 0)
+    problem = cp.Problem(cp.Minimize(tv), cons)
     status = solve(problem, "check_gains: common Lyapunov matrix LMI")
 
-    P_value, t_value = np.array(P.value, dtype=float), float(t.value)
+    P_value, t_value = np.array(Pv.value, dtype=float), float(tv.value)
     if design_cache.enabled():
         design_cache.store(
             _CHECK_KIND, inputs, options, {"P": P_value}, {"t": t_value, "solver_status": status}
