@@ -25,8 +25,9 @@ See docs/methods/pi.md.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -45,6 +46,10 @@ from tsfault.estimators.base import Design, Dims, Estimator, Names, Param
 from tsfault.estimators.luenberger import check_premise_source, with_choice
 from tsfault.model.codegen import CodeWriter
 from tsfault.model.ts_model import TSModel
+
+if TYPE_CHECKING:
+    from tsfault.model.plant import NonlinearPlant
+    from tsfault.model.tape import Tape
 
 #: Default decay-rate cap of :meth:`PIObserver.default` (1/s), as the other LMI designs.
 DEFAULT_ALPHA = 5.0
@@ -160,7 +165,7 @@ class PIObserver(Estimator):
     and, for the T–S form and the design, ``A_i``, ``B_i``, ``C_i``.
     """
 
-    plant: object
+    plant: NonlinearPlant
     model: TSModel
     gains: np.ndarray
     exo: str = "constant"
@@ -183,6 +188,15 @@ class PIObserver(Estimator):
     ts_form = "form"
     parameters = PARAMETERS
     design_options = DESIGN_OPTIONS
+    if TYPE_CHECKING:  # set in __post_init__ (typed for mypy only: at run time no fields)
+        S: np.ndarray = field(init=False, repr=False, compare=False)
+        H: np.ndarray = field(init=False, repr=False, compare=False)
+        A_bar: np.ndarray = field(init=False, repr=False, compare=False)
+        C_bar: np.ndarray = field(init=False, repr=False, compare=False)
+        G: np.ndarray | None = field(init=False, repr=False, compare=False)
+        coords: str = field(init=False, repr=False, compare=False)
+        rows: tuple[int, ...] = field(init=False, repr=False, compare=False)
+        g_tape: Tape | None = field(init=False, repr=False, compare=False)
 
     # -- construction ------------------------------------------------------------------------
     def __post_init__(self) -> None:

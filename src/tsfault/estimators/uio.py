@@ -21,9 +21,10 @@ and outputs (docs/methods/uio.md).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -56,6 +57,9 @@ from tsfault.model.plant import NonlinearPlant
 from tsfault.model.scaling import equilibrate, relative_rank
 from tsfault.model.tape import compile_tape
 from tsfault.model.ts_model import TSModel
+
+if TYPE_CHECKING:
+    from tsfault.design.uio_lmi import UIOStructure
 
 PREDICTORS = ("ts", "nonlinear")
 
@@ -195,6 +199,8 @@ class UnknownInputObserver(FilteredDerivatives, Estimator):
     ts_form = "predictor"
     parameters = PARAMETERS
     design_options = LMI_DESIGN_OPTIONS
+    if TYPE_CHECKING:  # set in __post_init__ (typed for mypy only: at run time no field)
+        _st: UIOStructure = field(init=False, repr=False, compare=False)
 
     # -- construction ----------------------------------------------------------------------
     @classmethod
