@@ -15,7 +15,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from types import MappingProxyType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -173,6 +173,12 @@ class FilteredDerivatives:
     estimator ``derivative_kind`` (default the filter (45) of the estimator's ``tau``), of the
     order ``a`` its ``inverse`` needs, with ``derivative_params``."""
 
+    if TYPE_CHECKING:  # what the estimators that use the mixin declare (their fields)
+        derivative_kind: str
+        derivative_params: tuple[tuple[str, float], ...]
+        tau: float
+        inverse: Any
+
     def check_derivative(self) -> None:
         """Refuse an unknown kind, a parameter of another kind or a bad value (by building the
         derivative estimator); ``derivative_params`` is stored as sorted ``(key, float)``
@@ -181,10 +187,10 @@ class FilteredDerivatives:
             raise InvalidValueError(
                 f"derivative = {self.derivative_kind!r}; expected one of {sorted(DERIVATIVES)}"
             )
-        raw = self.derivative_params
+        raw: Any = self.derivative_params  # a dict is accepted too
         try:
-            pairs = dict(raw.items() if isinstance(raw, Mapping) else raw)
-            pairs = tuple(sorted((str(k), float(v)) for k, v in pairs.items()))
+            given = dict(raw.items() if isinstance(raw, Mapping) else raw)
+            pairs = tuple(sorted((str(k), float(v)) for k, v in given.items()))
         except (TypeError, ValueError):
             raise InvalidValueError(
                 f"derivative_params = {raw!r}; expected (key, number) pairs, e.g. "
