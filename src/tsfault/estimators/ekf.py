@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import cast
 
 import numba
 import numpy as np
@@ -229,6 +230,7 @@ class ExtendedKalmanFilter(Estimator):
             ts = tun.default_sample_time(scenario)
         prior = form == "continuous-discrete"  # the Kalman–Bucy form keeps P0 stationary
         t = tun.tune(plant, model, params, scenario=scenario, alpha=alpha, prior=prior)
+        source = cast(PremiseSource, premise_source)  # a str; the class checks it
         return cls(
             plant,
             model,
@@ -240,7 +242,7 @@ class ExtendedKalmanFilter(Estimator):
             omega=t.fault.omega,
             alpha=alpha,
             sample_time=ts,
-            premise_source=premise_source,
+            premise_source=source,
             name=name,
             how=t.how,
         )

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 
@@ -197,7 +197,8 @@ class FastAdaptiveFaultEstimator(Estimator):
                 "FAFE gets gains but no fault-law matrix F (inputs, outputs); give F, or use "
                 "design = {alpha = ...} (which designs L_i and F together)"
             )
-        return cls(plant, model, gains, params.pop("F"), premise_source=premise_source,
+        source = cast(PremiseSource, premise_source)  # a str; the class checks it
+        return cls(plant, model, gains, params.pop("F"), premise_source=source,
                    name=name, **params)  # fmt: skip
 
     @classmethod

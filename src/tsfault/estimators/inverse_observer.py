@@ -27,8 +27,10 @@ is the plant at ``d = 0``); the nonlinear form takes ``disturbance = "known"`` f
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
+from typing import ClassVar, cast
 
 import numpy as np
 
@@ -133,11 +135,13 @@ class Strategy2Gains:
     """What both forms of strategy 2 share: the parameters, the LMI design for (56) and the
     default tuning."""
 
-    parameters = TAU
-    design_options = LMI_DESIGN_OPTIONS
+    parameters: ClassVar[Mapping[str, Param]] = TAU
+    design_options: ClassVar[Mapping[str, Param]] = LMI_DESIGN_OPTIONS
     #: ``tsfault tune``: (kind, low, high) per TOML key (``design.*``: [estimator.design])
-    search_space = MappingProxyType({"tau": ("log", 5e-4, 5e-2), "derivative": ("derivative",),
-                                     "design.alpha": ("log", 0.05, 20.0)})  # fmt: skip
+    search_space: ClassVar[Mapping[str, tuple]] = MappingProxyType(
+        {"tau": ("log", 5e-4, 5e-2), "derivative": ("derivative",),
+         "design.alpha": ("log", 0.05, 20.0)}
+    )  # fmt: skip
 
     @classmethod
     def design(cls, plant, model, params, options, *, label: str = "") -> Design:
@@ -178,7 +182,8 @@ class TSInverseObserver(Strategy2Gains, FilteredDerivatives, Estimator):
     @classmethod
     def build(cls, plant, model, gains, *, name: str, premise_source: str, **params):
         derivative_fields(params)
-        return cls(model, gains, premise_source=premise_source, name=name, **params)
+        source = cast(PremiseSource, premise_source)  # a str; the class checks it
+        return cls(model, gains, premise_source=source, name=name, **params)
 
     def certificate(self, result=None) -> str:
         return certificate_56(self.model, self.gains, result, self.inverse)
@@ -193,7 +198,8 @@ class TSInverseObserver(Strategy2Gains, FilteredDerivatives, Estimator):
 
     @property
     def reconstruction(self) -> TSInverseReconstruction:
-        return TSInverseReconstruction(self.inverse)
+        # __post_init__ sets the inverse when none was given
+        return TSInverseReconstruction(cast(TSInverse, self.inverse))
 
     def emit_dynamics(self, w: CodeWriter, dims: Dims) -> None:
         emit_ts_observer(w, dims, self.model, self.gains, with_fault=True)
@@ -255,7 +261,8 @@ class NonlinearInverseObserver(Strategy2Gains, FilteredDerivatives, Estimator):
     def build(cls, plant, model, gains, *, name: str, premise_source: str, **params):
         """Raises NotApplicableError (from the nonlinear inverse) if the plant has none."""
         derivative_fields(params)
-        return cls(plant, model, gains, premise_source=premise_source, name=name, **params)
+        source = cast(PremiseSource, premise_source)  # a str; the class checks it
+        return cls(plant, model, gains, premise_source=source, name=name, **params)
 
     def certificate(self, result=None) -> str:
         return certificate_56(self.model, self.gains, result, outputs=self.inverse_outputs)
@@ -276,7 +283,8 @@ class NonlinearInverseObserver(Strategy2Gains, FilteredDerivatives, Estimator):
 
     @property
     def reconstruction(self) -> NonlinearReconstruction:
-        return NonlinearReconstruction(self.inverse)
+        # __post_init__ sets the inverse when none was given
+        return NonlinearReconstruction(cast(NonlinearInverse, self.inverse))
 
     def applicability(self, plant) -> str | None:
         own = self.plant

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from types import MappingProxyType
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 
@@ -208,7 +208,8 @@ class TSLuenbergerObserver(Estimator):
 
     @classmethod
     def build(cls, plant, model, gains, *, name: str, premise_source: str, **params):
-        return cls(model, gains, premise_source=premise_source, name=name, **params)
+        source = cast(PremiseSource, premise_source)  # a str; the class checks it
+        return cls(model, gains, premise_source=source, name=name, **params)
 
     @classmethod
     def default(cls, plant, model, scenario):

@@ -391,6 +391,8 @@ class PIObserver(Estimator):
         else:
             xin = [at(Names.xs, b) for b in range(n)] + [at(Names.u, a) for a in range(m)]
             outs = [at(G, a, c) for a in range(m) for c in range(m)]
+            # acceleration coordinates, plant form: __post_init__ set g_tape
+            assert self.g_tape is not None
             w.tape(self.g_tape, "pig_", xin, outs)
         emit_solve(w, G, phi, Names.muhat, m)
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Literal
+from typing import Any, Literal, cast
 
 import numba
 import numpy as np
@@ -172,10 +172,14 @@ def sliding_matrices(model: TSModel, rho, rate: float) -> np.ndarray:
 
 #: The working variant of strategy 1, the default in Python and in TOML: β = 0.5 (the proof's
 #: reaching time needs 0 < β < 1) and one blended observer (docs/paper-notes.md).
-WORKING_SETTING = MappingProxyType({"beta": 0.5, "combination": "blended"})
+WORKING_SETTING: MappingProxyType[str, Any] = MappingProxyType(
+    {"beta": 0.5, "combination": "blended"}
+)
 #: The setting as published: β = 10 and the local observers (20) summed by (34). On Example 1
 #: it overflows at the first RK4 step; use :meth:`SlidingModeObserver.published`.
-PUBLISHED_SETTING = MappingProxyType({"beta": 10.0, "combination": "local"})
+PUBLISHED_SETTING: MappingProxyType[str, Any] = MappingProxyType(
+    {"beta": 10.0, "combination": "local"}
+)
 
 
 @dataclass(frozen=True)
@@ -265,8 +269,15 @@ class SlidingModeObserver(FilteredDerivatives, Estimator):
         """:func:`~tsfault.design.smo_gains.design_relaxed` (a stated deviation from Theorem 1,
         ``F_i = (C_i B_i)^+`` unless F is given; with ``sliding_rate`` and no F, scaled by
         :func:`sliding_matrices` to that rate) or ``design_theorem1``."""
-        from tsfault.design.smo_gains import design_relaxed, design_theorem1
+        from tsfault.design.smo_gains import (
+            RelaxedDesign,
+            Theorem1Design,
+            design_relaxed,
+            design_theorem1,
+        )
 
+
+        res: RelaxedDesign | Theorem1Design
         d = dict(options)
         if d.pop("method", "relaxed") == "relaxed":
             rate = d.pop("sliding_rate", None)
@@ -288,8 +299,9 @@ class SlidingModeObserver(FilteredDerivatives, Estimator):
                 "design = {alpha = ...} (which takes F_i = (C_i B_i)^+)"
             )
         rho = np.asarray(params.pop("rho", 5.0), dtype=float)
+        source = cast(PremiseSource, premise_source)  # a str; the class checks it
         return cls(plant, model, gains, params.pop("F"), rho=float(rho) if rho.ndim == 0 else rho,
-                   premise_source=premise_source, name=name, **params)  # fmt: skip
+                   premise_source=source, name=name, **params)  # fmt: skip
 
     @classmethod
     def default(cls, plant, model, scenario):
@@ -387,7 +399,8 @@ class SlidingModeObserver(FilteredDerivatives, Estimator):
 
     @property
     def reconstruction(self) -> NonlinearReconstruction:
-        return NonlinearReconstruction(self.inverse)
+        # __post_init__ sets the inverse when none was given
+        return NonlinearReconstruction(cast(NonlinearInverse, self.inverse))
 
     def state_names(self, plant) -> tuple[str, ...]:
         if not self.local:

@@ -23,6 +23,7 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass
 from types import MappingProxyType
+from typing import cast
 
 import numpy as np
 
@@ -118,7 +119,8 @@ class EquivalentInjectionObserver(Estimator):
                 "SMO-EOI gets gains but no output gains F (rules, inputs, outputs); give F, or "
                 "use design = {alpha = ...} (which designs L_i and F_i together)"
             )
-        return cls(plant, model, gains, params.pop("F"), premise_source=premise_source,
+        source = cast(PremiseSource, premise_source)  # a str; the class checks it
+        return cls(plant, model, gains, params.pop("F"), premise_source=source,
                    name=name, **params)  # fmt: skip
 
     @classmethod

@@ -24,7 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import lru_cache
 from types import MappingProxyType
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -219,7 +219,8 @@ class UnknownInputObserver(FilteredDerivatives, Estimator):
     @classmethod
     def build(cls, plant, model, gains, *, name: str, premise_source: str, **params):
         derivative_fields(params)
-        return cls(model, gains, plant=plant, premise_source=premise_source, name=name, **params)
+        source = cast(PremiseSource, premise_source)  # a str; the class checks it
+        return cls(model, gains, plant=plant, premise_source=source, name=name, **params)
 
     @classmethod
     def default(cls, plant, model, scenario):
@@ -339,7 +340,8 @@ class UnknownInputObserver(FilteredDerivatives, Estimator):
             w.line(f"            for a in range({m}):")
             w.line(f"                {at(M, 'jj', 'a')} += {at(h, 'i')} * {at(CB, 'i', 'jj', 'a')}")
             if self.model.is_affine:  # y' = C (A x + B v + a): the residual loses C a(z)
-                Ca = np.einsum("pn,in->ip", self._st.C, self.model.affine)
+                affine = cast(np.ndarray, self.model.affine)  # TSModel.__post_init__ sets it
+                Ca = np.einsum("pn,in->ip", self._st.C, affine)
                 emit_blended_constant(w, dims, "uio_Ca", Ca, res, subtract=True)
             _emit_least_squares(w, M, res, m, p)
             for a in range(m):
@@ -348,6 +350,8 @@ class UnknownInputObserver(FilteredDerivatives, Estimator):
         fx, G = w.work("uio_fx", n), w.work("uio_Gx", (n, m))
         C = w.param("uio_C", self._st.C)
         xin = [at(Names.xe, b) for b in range(n)] + [at(Names.u, a) for a in range(m)]
+        # predictor "nonlinear": __post_init__ refused it without a NonlinearPlant
+        assert self.plant is not None
         w.tape(self.plant.f_tape(), "uf_", xin, [at(fx, r) for r in range(n)])
         w.tape(_fu_tape(self.plant), "ufu_", xin, [at(G, r, a) for r in range(n) for a in range(m)])
         w.line(f"for jj in range({p}):")
@@ -366,8 +370,8 @@ class UnknownInputObserver(FilteredDerivatives, Estimator):
         n, p, L = dims.n, dims.p, dims.L
         at, h, xs, dxs, y = w.at, Names.h, Names.xs, Names.dxs, Names.y
         if self.predictor == "ts":
-            N, Lg = observer_matrices(self._st, self.gains)
-            N, Lg = w.param("uio_N", N), w.param("uio_L", Lg)
+            Nm, Lm = observer_matrices(self._st, self.gains)
+            N, Lg = w.param("uio_N", Nm), w.param("uio_L", Lm)
             w.comment("UIO zeta' = sum_i h_i (N_i zeta + L_i y)")
             w.line(f"for r in range({n}):")
             w.line("    acc = 0.0")
@@ -381,7 +385,8 @@ class UnknownInputObserver(FilteredDerivatives, Estimator):
             w.line(f"            acc += {at(h, 'i')} * ai")
             w.line(f"    {at(dxs, 'r')} = acc")
             if self.model.is_affine:  # zeta' gains T a(z); it cancels in the error
-                Ta = np.einsum("nk,ik->in", self._st.T, self.model.affine)
+                affine = cast(np.ndarray, self.model.affine)  # TSModel.__post_init__ sets it
+                Ta = np.einsum("nk,ik->in", self._st.T, affine)
                 emit_blended_constant(w, dims, "uio_Ta", Ta, dxs)
             return
         T, K = w.param("uio_T", self._st.T), w.param("uio_K", self.gains)

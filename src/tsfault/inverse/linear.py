@@ -49,6 +49,7 @@ offset enters the plant's inverse and the estimate (53) alike and cancels in the
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -358,7 +359,8 @@ def ts_inverse(
         dinv[i] = left_inverse(d[i])
         abar[i] = model.A[i] - model.B[i] @ dinv[i] @ gam[i]
         if model.is_affine:
-            off[i] = decoupling_offset(model.A[i], C[i], model.affine[i], r)
+            affine = cast(np.ndarray, model.affine)  # TSModel.__post_init__ sets an array
+            off[i] = decoupling_offset(model.A[i], C[i], affine[i], r)
     return TSInverse(
         r=r,
         D=_freeze(d),

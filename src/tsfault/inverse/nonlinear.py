@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import sympy as sp
@@ -357,15 +358,16 @@ def _lie_chain(plant: NonlinearPlant, j: int, f: sp.Matrix, max_order: int) -> l
     first that depends on the input (37)-(38); NotApplicableError if none within
     ``max_order``."""
     x, v = sp.Matrix(plant.states), set(plant.inputs)
+    names = cast(tuple[str, ...], plant.output_names)  # NonlinearPlant.__post_init__ sets them
     chain = [plant.h[j]]
     for k in range(max_order):
-        what = f"inverse: Lie derivative {k + 1} of output {plant.output_names[j]}"
+        what = f"inverse: Lie derivative {k + 1} of output {names[j]}"
         budget.check_size(chain[-1], what)
         chain.append((sp.Matrix([chain[-1]]).jacobian(x) * f)[0, 0])
         if chain[-1].free_symbols & v:
             return chain
     raise NotApplicableError(
-        f"plant {plant.name!r}: output {plant.output_names[j]} = {plant.h[j]} does not depend on "
+        f"plant {plant.name!r}: output {names[j]} = {plant.h[j]} does not depend on "
         f"the input {tuple(s.name for s in plant.inputs)} within {max_order} derivatives; "
         "expected a finite relative degree"
     )
