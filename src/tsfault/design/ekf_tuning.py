@@ -250,6 +250,7 @@ def scenario_noise(plant, scenario) -> tuple[np.ndarray, np.ndarray, str]:
         how.append(f"R = measurement-noise powers {mn.channel_powers} on outputs {mn.channels}")
     if exact.any():
         if qd.any():
+            assert pn is not None  # qd is non-zero only for a given process noise
             _, _, C = reference_linearisation(plant)
             cq = np.einsum("jb,b,jb->j", C, qd, C)
             fill = cq[cq > 0].min() if (cq > 0).any() else qd[qd > 0].min()
@@ -536,7 +537,7 @@ def tune(
 def certificate_text(ekf, result=None) -> str:
     """Q, R, P0, how they were chosen, the observability check and the stationary filter of
     the reference linearisation (its poles and the explicit-step limit they set)."""
-    np_fmt = {"float_kind": lambda v: f"{v:.4g}"}
+    np_fmt: Any = {"float_kind": lambda v: f"{v:.4g}"}
     fm = ekf.fault
     lines = [f"augmented EKF, fault model: {fm.describe()}; fading memory α = {ekf.alpha:g}"]
     how = result.how if isinstance(result, EKFTuning) else ekf.how

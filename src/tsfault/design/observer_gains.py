@@ -28,6 +28,7 @@ gets, solving afresh if it fails. cvxpy is imported only when an LMI is solved.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -304,9 +305,9 @@ def _solve_design(
             ) from None
         raise
 
-    Pn = 0.5 * (P.value + P.value.T)
-    K = np.stack([np.linalg.solve(Pn, Yi.value) for Yi in Y])
-    return Pn, K, float(kappa.value), status
+    Pn = 0.5 * (P.value + cast(np.ndarray, P.value).T)  # solved: solve() raised otherwise
+    K = np.stack([np.linalg.solve(Pn, cast(np.ndarray, Yi.value)) for Yi in Y])
+    return Pn, K, float(cast(np.ndarray, kappa.value)), status
 
 
 def _certify(
@@ -578,7 +579,7 @@ def _common_lyapunov(
     problem = cp.Problem(cp.Minimize(tv), cons)
     status = solve(problem, "check_gains: common Lyapunov matrix LMI")
 
-    P_value, t_value = np.array(Pv.value, dtype=float), float(tv.value)
+    P_value, t_value = np.array(Pv.value, dtype=float), float(cast(np.ndarray, tv.value))
     if design_cache.enabled():
         design_cache.store(
             _CHECK_KIND, inputs, options, {"P": P_value}, {"t": t_value, "solver_status": status}

@@ -145,7 +145,9 @@ def pi_conditions(A, E, C, S, H, tol: float = 1e-7) -> str | None:
     A = np.asarray(A, float)
     L, n = A.shape[0], A.shape[1]
     Ab, Cb = augment(A, E, C, S, H)
-    lams = np.unique(np.round(np.linalg.eigvals(S), 12)) if S.size else []
+    lams: np.ndarray | list[complex] = (
+        np.unique(np.round(np.linalg.eigvals(S), 12)) if S.size else []
+    )
     for i in range(L):
         bad = undetectable_modes(A[i], Cb[i, :, :n], threshold=0.0, tol=tol)
         if bad:

@@ -64,6 +64,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -263,6 +264,7 @@ def design_theorem1(
     part = theorem1_partition(model.B)
     if not part.exists:
         raise NotApplicableError(f"{name}: {part.message}")
+    assert part.perms is not None  # the partition exists, so it has its permutations
     f_given = None if F is None else _stack("F", F, L, (m, p))
     _require_rank_cb(model, name)
     n1 = part.n1
@@ -277,7 +279,7 @@ def design_theorem1(
         if f_given is None:
             if st.F is None:
                 bad.append((i, st, None))
-            F_pick.append(st.F)
+            F_pick.append(cast(np.ndarray, st.F))  # a None here is in bad, which raises
         else:
             FCA = f_given[i] @ C @ A
             _, R = _row_space_residual(FCA, C)

@@ -219,6 +219,7 @@ def _rule_check(
         reason = "the partition (25)-(26) does not exist"
         fails.append(f"(25)-(26) rule {lab}: {part.message}")
     else:
+        assert part.perms is not None  # the partition exists, so it has its permutations
         perm = part.perms[i]
         n1 = part.n1
         Mr = M[:, perm]

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -196,7 +197,8 @@ class UIODesign:
         if self.P is not None:
             lines.append(
                 f"  LMI He(P T A_i − W_i C) + 2αP < 0 at alpha = {self.alpha:g}: largest "
-                f"re-checked block eigenvalue {float(np.max(self.block_max_eig)):.3g}, "
+                f"re-checked block eigenvalue "
+                f"{float(np.max(cast(np.ndarray, self.block_max_eig))):.3g}, "
                 f"λ_min(P) = {self.P_min_eig:.4g}, P certifies decay {self.decay_of_P:.4g}"
             )
         lines.append(f"  {self.message}")
@@ -311,6 +313,6 @@ def design_uio_gains(
                 f"{alpha:g}; try a smaller alpha or margin, or a larger max_gain_norm"
             ) from None
         raise
-    Pn = 0.5 * (P.value + P.value.T)
-    K = np.stack([np.linalg.solve(Pn, Wi.value) for Wi in W])
+    Pn = 0.5 * (P.value + cast(np.ndarray, P.value).T)  # solved: solve() raised otherwise
+    K = np.stack([np.linalg.solve(Pn, cast(np.ndarray, Wi.value)) for Wi in W])
     return check_uio_gains(st, K, P=Pn, alpha=alpha, name=name, status=status)

@@ -50,6 +50,7 @@ def nonlinear_entry(plant: NonlinearPlant) -> str | None:
     that is not, in words (``"d x2/dt: d/dx1 = -cos(x1)"``)."""
     xs, us = list(plant.states), list(plant.inputs)
     variables = set(xs) | set(us)
+    assert plant.output_names is not None  # NonlinearPlant.__post_init__ fills it in
     for label, exprs, over in (
         ("d{}/dt", plant.f_numeric(), xs + us),
         ("output {}", plant.h_numeric(), xs),

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import sympy as sp
@@ -219,7 +219,8 @@ def local_approximation(
         f_i = [sp.sympify(e.subs(clean, simultaneous=True)).xreplace(pm) for e in plant.f]
         h_i = [sp.sympify(e.subs(clean, simultaneous=True)).xreplace(pm) for e in plant.h]
         _check_linear(f_i, x + u, rule=rule, label="f", names=f_names)
-        _check_linear(h_i, x, rule=rule, label="h", names=list(plant.output_names))
+        out_names = list(cast(tuple[str, ...], plant.output_names))
+        _check_linear(h_i, x, rule=rule, label="h", names=out_names)
         for r in range(n):
             for k, xs in enumerate(x):
                 a[i, r, k] = _constant_float(sp.diff(f_i[r], xs), f"A_{rule}[{r},{k}]")
@@ -310,7 +311,7 @@ def _points(plant: NonlinearPlant, n_rules: int | None, points: Any, inputs: Any
             "(one state per rule)"
         )
     if inputs is None:
-        us = np.zeros((n_rules, plant.n_inputs))
+        us = np.zeros((cast(int, n_rules), plant.n_inputs))  # xs.shape == (n_rules, n) above
     else:
         try:
             us = np.array(inputs, dtype=np.float64)

@@ -417,6 +417,7 @@ def triangular_partition(
                 f"expected distinct values ({left:g} repeats)"
             )
     labels = [f"about {c:g}" for c in cs]
+    sets: tuple[MembershipFunction, ...]
     if len(cs) == 1:
         sets = (
             MembershipFunction.trapezoid(-math.inf, -math.inf, math.inf, math.inf, label=labels[0]),

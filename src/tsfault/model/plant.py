@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import types
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -460,7 +460,9 @@ class NonlinearPlant:
                 tape = compile_tape(self.h_numeric(), self.states)
             elif key in ("rhs_d", "rhs_k"):
                 pm = self._param_map()
-                whole = self.f_disturbed or self.f if key == "rhs_d" else self.f_known
+                whole: Sequence[Any] = (
+                    self.f_disturbed or self.f if key == "rhs_d" else self.f_known
+                )
                 whole = [e.xreplace(pm) for e in whole]
                 tape = compile_tape(whole, (*xu, *self.disturbances))
             else:  # "jacobians", row-major blocks df/dx, df/du, dh/dx

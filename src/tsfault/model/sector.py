@@ -39,6 +39,7 @@ import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 import sympy as sp
@@ -466,6 +467,7 @@ def _sector_matrices(plant: NonlinearPlant, exprs, zs, given, *, greedy: bool):
     if A is None or B is None or C is None:
         auto = sector_form(plant, exprs, zs, greedy=greedy)
     allowed = set(zs)
+    auto = cast(tuple[Any, Any, Any], auto)  # None only when A, B and C are all given
     a_z = auto[0] if A is None else _as_matrix(A, (n, n), "A(z)", allowed)
     b_z = auto[1] if B is None else _as_matrix(B, (n, m), "B(z)", allowed)
     c_z = auto[2] if C is None else _as_matrix(C, (p, n), "C(z)", allowed)

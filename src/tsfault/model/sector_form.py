@@ -11,6 +11,7 @@ terms. Expansion is bounded (:func:`expanded_size`), so a hostile expression can
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 import sympy as sp
@@ -121,6 +122,7 @@ def _x_form(plant: NonlinearPlant, prefer=None):
     states = list(plant.states)
     consts = [sp.Integer(0)] * plant.n_states  # the affine term, see constant_terms
     a = _coefficient_rows(f0, states, [f"d{s}/dt" for s in plant.state_names], prefer, consts)
+    assert plant.output_names is not None  # NonlinearPlant.__post_init__ fills it in
     c = _coefficient_rows(h, states, [f"output {s}" for s in plant.output_names], prefer)
     m = plant.n_inputs
     b = [fu[r * m : (r + 1) * m] for r in range(plant.n_states)]
@@ -242,7 +244,7 @@ def sector_form(
     for label, mat, rows, cols in (
         ("A", a, [f"d{s}/dt" for s in names], names),
         ("B", b, [f"d{s}/dt" for s in names], plant.input_names),
-        ("C", c, list(plant.output_names), names),
+        ("C", c, list(cast(tuple[str, ...], plant.output_names)), names),
     ):
         zmat = []
         for r, row in enumerate(mat):

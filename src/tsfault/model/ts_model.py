@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import cast
 
 import numpy as np
 
@@ -330,7 +331,7 @@ class TSModel:
     def blend_affine(self, h) -> np.ndarray:
         """Blended constant term ``sum_i h_i a_i`` (n,); zeros for a model without one."""
         hv, active = self._weights(h)
-        return np.tensordot(hv[active], self.affine[active], axes=1)
+        return np.tensordot(hv[active], cast(np.ndarray, self.affine)[active], axes=1)
 
     def rhs(self, x, u, mu=None, *, h) -> np.ndarray:
         """State derivative ``sum_i h_i [A_i x + B_i u + B_i mu + a_i]``, paper (5) (+ ``a_i``).
@@ -344,7 +345,7 @@ class TSModel:
         hv, active = self._weights(h)
         out = np.zeros(self.n_states)
         for i in active:
-            out += hv[i] * (self.A[i] @ xv + self.B[i] @ uv + self.affine[i])
+            out += hv[i] * (self.A[i] @ xv + self.B[i] @ uv + cast(np.ndarray, self.affine)[i])
         return out
 
     def output(self, x, *, h) -> np.ndarray:
@@ -364,7 +365,7 @@ class TSModel:
             np.array_equal(self.A, other.A)
             and np.array_equal(self.B, other.B)
             and np.array_equal(self.C, other.C)
-            and np.array_equal(self.affine, other.affine)
+            and np.array_equal(cast(np.ndarray, self.affine), cast(np.ndarray, other.affine))
             and self.premise == other.premise
             and self.name == other.name
             and self.state_names == other.state_names
@@ -378,7 +379,7 @@ class TSModel:
                 self.A.tobytes(),
                 self.B.tobytes(),
                 self.C.tobytes(),
-                self.affine.tobytes(),
+                cast(np.ndarray, self.affine).tobytes(),
                 self.premise,
                 self.name,
                 self.state_names,

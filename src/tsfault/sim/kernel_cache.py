@@ -36,6 +36,7 @@ try:
 except ImportError:  # not POSIX: no lock, a kernel needed by two processes compiles twice
     fcntl = None  # type: ignore[assignment]
 from types import ModuleType
+from typing import cast
 
 import numba
 
@@ -110,6 +111,7 @@ def _ensure_source(path: Path, source: str, key: str) -> None:
 
 def _import(path: Path, name: str) -> ModuleType:
     spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None  # a .py path always has a loader
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod
     spec.loader.exec_module(mod)
@@ -204,6 +206,6 @@ def load(source: str, modules: list[str]) -> ModuleType:
             return mod
         path = cache_dir() / f"k_{key}.py"
         _ensure_source(path, source, key)
-        mod = _Guarded(_import(path, f"tsfault_kernels.k_{key}"), path, key)
+        mod = cast(ModuleType, _Guarded(_import(path, f"tsfault_kernels.k_{key}"), path, key))
         _LOADED[key] = mod
-        return mod  # type: ignore[return-value]
+        return mod

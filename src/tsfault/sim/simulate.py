@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 from numba.core.errors import NumbaError
@@ -261,7 +261,8 @@ def check_setup(
         raise TypeError(f"unsupported controller {type(controller).__name__}")
     if compensates(controller) and estimator is None:
         raise InvalidValueError(
-            f"controller {controller.name!r} compensates the fault estimate: give an estimator"
+            f"controller {cast(Controller, controller).name!r} compensates the fault estimate: "
+            "give an estimator"
         )
     if estimator is not None:
         estimator.check_applies(plant)
