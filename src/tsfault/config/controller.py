@@ -12,6 +12,8 @@ one expression in ``t`` per tracked output and ``xi0`` the integrators' initial 
 
 from __future__ import annotations
 
+from typing import Literal, cast
+
 import numpy as np
 import sympy as sp
 
@@ -107,6 +109,7 @@ def parse_controller(
 def _pi(sec: Section, plant: NonlinearPlant, feedback: str, name: str) -> PIController:
     """``kind = "pi"``: state feedback with integral action on the tracked outputs."""
     n, m = plant.n_states, plant.n_inputs
+    assert plant.output_names is not None  # NonlinearPlant.__post_init__ fills it in
     track = sec.names("track", "output", default=tuple(plant.output_names))
     for y in track:
         if y not in plant.output_names:
@@ -136,9 +139,9 @@ def _pi(sec: Section, plant: NonlinearPlant, feedback: str, name: str) -> PICont
             K,
             KI,
             tuple(plant.output_names.index(y) for y in track),
-            reference,
+            cast(tuple[sp.Expr, ...], reference),  # required=True: None raised in _reference
             TIME,
-            feedback=feedback,
+            feedback=cast(Literal["estimate", "state"], feedback),  # PIController checks it
             xi0=None if xi0 is None else tuple(xi0),
             name=name,
         )
@@ -163,6 +166,7 @@ def _reference(
     if ref is None:
         return None
     what = "output" if names is None else "tracked output"
+    assert plant.output_names is not None  # NonlinearPlant.__post_init__ fills it in
     names = plant.output_names if names is None else names
     for key in ref.data:
         if key not in names:

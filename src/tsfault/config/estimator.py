@@ -17,7 +17,7 @@ import inspect
 import types
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -111,7 +111,7 @@ def _values(sec: Section, params: Mapping[str, Param]) -> dict[str, Any]:
 
 def _output_indices(sec: Section, key: str, names, plant: NonlinearPlant) -> tuple[int, ...]:
     """Output names as 0-based indices; ConfigError (with a did-you-mean) for another name."""
-    known = plant.output_names
+    known = cast(tuple[str, ...], plant.output_names)  # NonlinearPlant.__post_init__ fills it in
     for y in names:
         if y not in known:
             close = difflib.get_close_matches(y, known, n=1)
@@ -170,7 +170,7 @@ def parse_estimator(
     design = None
     given: frozenset[str] = frozenset()
     if has_d:
-        d = sec.table("design")
+        d = cast(Section, sec.table("design"))  # has_d: the table is there
         d.check_table(design_table, kind=kind)
         design = types.MappingProxyType(_values(d, cls.design_options))
         given = frozenset(k for k in cls.design_options if d.has(k))
@@ -221,6 +221,7 @@ def build_estimator(
     if spec.gains is not None:
         gains, note = spec.gains, "given"
     else:
+        assert spec.design is not None  # a spec has gains or a design (parse_estimator checks)
         try:
             kw = _scenario_kw(cls.design, scenario)
             if spec.searches_alpha:

@@ -143,6 +143,7 @@ def load_config(path: str | Path) -> Config:
 
     fault = parse_fault(fault_secs, plant)
     noise = parse_noise(top.table("noise"), plant.state_names, "state")
+    assert plant.output_names is not None  # NonlinearPlant.__post_init__ fills it in
     meas = parse_noise(top.table("measurement_noise"), plant.output_names, "output")
     sim_sec = top.table(
         "simulation", required=True, hint="a [simulation] table with at least x0 = [...]"
@@ -203,7 +204,7 @@ def build_setup(
         xhat0=config.xhat0,
         eval_window=config.eval_window,
     )
-    changes = {"t_final": t_final, "dt": dt, "seed": seed, "method": method}
+    changes: dict[str, Any] = {"t_final": t_final, "dt": dt, "seed": seed, "method": method}
     changes["allow_partial_step"] = allow_partial_step
     given = {k: v for k, v in changes.items() if v is not None}
     if given and t_final is None:

@@ -19,6 +19,8 @@ affine terms); :func:`model_warnings` gives the same warnings alone, for the com
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from tsfault.errors import TsfaultError
@@ -83,7 +85,8 @@ def _warning(config, chk: SectorCheck, at_points) -> str | None:
         )
     if off:
         parts.append(
-            f"at its own operating point of rule {k + 1} it misses f by {at_points[0][k]:.3g} "
+            f"at its own operating point of rule {cast(int, k) + 1} it misses f by "
+            f"{at_points[0][k]:.3g} "
             f"(relative {at_points[1][k]:.3g})"
         )
     text = (

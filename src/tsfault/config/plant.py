@@ -18,6 +18,7 @@ from __future__ import annotations
 import difflib
 import math
 from collections.abc import Mapping
+from typing import cast
 
 import sympy as sp
 
@@ -153,7 +154,7 @@ def parse_units(sec: Section, plant: NonlinearPlant) -> dict[str, str]:
     """``[plant] units = { x1 = "rad", u = "N" }``: a unit for any state, input or output
     (labels of axes and of ``metrics.json``; no effect on the numbers)."""
     value = sec.raw("units", {})
-    known = (*plant.state_names, *plant.input_names, *plant.output_names)
+    known = (*plant.state_names, *plant.input_names, *cast(tuple[str, ...], plant.output_names))
     if not isinstance(value, dict):
         raise sec.fail('units must be a table, e.g. units = { x1 = "rad", u = "N" }')
     for key, unit in value.items():

@@ -16,7 +16,7 @@ import math
 import re
 import unicodedata
 from collections.abc import Iterable, Mapping, Sequence
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 import sympy as sp
@@ -210,6 +210,10 @@ class Section:
         return default
 
     # sub-tables ---------------------------------------------------------------------------
+    @overload
+    def table(self, key: str, *, required: Literal[True], hint: str = "") -> Section: ...
+    @overload
+    def table(self, key: str, *, required: bool = False, hint: str = "") -> Section | None: ...
     def table(self, key: str, *, required: bool = False, hint: str = "") -> Section | None:
         value = self.raw(key, MISSING if required else None, hint=hint)
         if value is None:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 
@@ -68,7 +70,8 @@ def _model_lines(config: Config) -> list[str]:
         lines.append(f"  Jacobian linearisation (affine terms {kept}):")
         lines += ["    " + line for line in ts.linearisation.summary().splitlines()]
     elif model.is_affine:
-        lines.append(f"  affine terms a_i: {np.array2string(model.affine, precision=4)}")
+        affine = cast(np.ndarray, model.affine)  # TSModel.__post_init__ fills it in
+        lines.append(f"  affine terms a_i: {np.array2string(affine, precision=4)}")
     lines += model_error_lines(config)
     return lines
 
@@ -80,7 +83,7 @@ def _strategy_lines(config: Config) -> list[str]:
     nl = None
     chosen = config.estimator.params.get("inverse_outputs") if config.estimator else None
     if chosen is not None:
-        names = ", ".join(plant.output_names[j] for j in chosen)
+        names = ", ".join(cast(tuple[str, ...], plant.output_names)[j] for j in chosen)
         lines.append(f"inverse outputs (chosen in [estimator]): {names}")
     elif plant.n_outputs > m:
         lines.append(
@@ -176,7 +179,8 @@ def _setup_lines(config: Config) -> list[str]:
         gains = (
             f"given gains {tuple(est.gains.shape)}"
             if est.gains is not None
-            else "gains designed by " + ", ".join(f"{k} = {v}" for k, v in est.design.items())
+            else "gains designed by "
+            + ", ".join(f"{k} = {v}" for k, v in cast(Mapping[str, Any], est.design).items())
         )
         lines.append(
             f"estimator: {est.kind} ({registry.description(est.kind)}), {gains}, premise from "
@@ -208,7 +212,7 @@ def _setup_lines(config: Config) -> list[str]:
         lines.append(f"controller: expression on the {ctrl.feedback}: {law[:400]}")
     elif isinstance(ctrl, PIController):
         track = ", ".join(
-            f"{config.plant.output_names[j]} -> {r}"
+            f"{cast(tuple[str, ...], config.plant.output_names)[j]} -> {r}"
             for j, r in zip(ctrl.outputs, ctrl.reference, strict=True)
         )
         lines.append(
@@ -253,7 +257,11 @@ def _setup_lines(config: Config) -> list[str]:
         )
     for label, spec, names in (
         ("process noise", sc.process_noise, config.plant.state_names),
-        ("measurement noise", sc.measurement_noise, config.plant.output_names),
+        (
+            "measurement noise",
+            sc.measurement_noise,
+            cast(tuple[str, ...], config.plant.output_names),
+        ),
     ):
         if spec is not None:
             per = ", ".join(
@@ -314,6 +322,7 @@ def _check_report(config: Config | str | Path) -> str:
     for k, (e0, e) in enumerate(zip(plant.f, plant.f_disturbed or (), strict=False)):
         if e != e0:
             eqs[k] = f"  d{plant.state_names[k]}/dt = {e}  [the estimators' model: at {names}]"
+    assert plant.output_names is not None  # NonlinearPlant.__post_init__ fills it in
     outs = [f"  {y} = {e}" for y, e in zip(plant.output_names, plant.h, strict=True)]
     params = ", ".join(f"{k} = {v:g}" for k, v in plant.params.items()) or "none"
     lines = [
