@@ -8,7 +8,6 @@ import argparse
 import contextlib
 import functools
 import gc
-import logging
 import os
 import sys
 import textwrap
@@ -135,15 +134,6 @@ def _tolerant_streams() -> None:
                 reconfigure(errors="backslashreplace")
 
 
-def _quiet_teardown() -> None:
-    """After Ctrl-C the process only ends. What the libraries log while they close under the
-    interrupt (a Dask cluster's scheduler, nanny and event loop: tracebacks of cancelled
-    tasks, an atexit close of a cluster still starting) would bury the one line that says
-    what happened, so it is not shown."""
-    logging.disable(logging.CRITICAL)
-    sys.unraisablehook = lambda _unraisable: None
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run the command ``argv``; return its exit status (see :mod:`tsfault.cli.boundary`)."""
     _tolerant_streams()
@@ -160,7 +150,6 @@ def main(argv: list[str] | None = None) -> int:
                 return run_json(args, args.fn)
             return int(args.fn(args) or 0)
     except KeyboardInterrupt:  # Ctrl-C or SIGINT: one line, no traceback
-        _quiet_teardown()
         print(
             "tsfault: interrupted; every file already written is whole (a study with --out "
             "continues with --resume)",
